@@ -1,0 +1,393 @@
+"""Wire messages: the versioned msgpack schema and its validation (SPEC §4; figures for SPEC §6).
+
+:func:`encode` / :func:`decode` are pure; :class:`Receiver` is the stateful validator one station
+keeps for its peer's stream (sequence, age, counters, one-way delay statistics). Every rejection is
+a :class:`~common.errors.MessageError` whose ``kind`` is the counter it belongs to.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import reprlib
+from dataclasses import dataclass, field, fields
+
+import msgpack
+import numpy as np
+
+from common.errors import MessageError
+
+SCHEMA_VERSION = 1
+KINDS = ("teacher", "student")
+
+#: Rejections of the content of one message (SPEC §6 ``rejected``).
+CONTENT_REJECTIONS = (
+    "malformed", "version", "schema", "wrong_type", "wrong_length", "non_finite", "out_of_range",
+)
+#: Every rejection kind a :class:`Receiver` counts.
+REJECTIONS = (*CONTENT_REJECTIONS, "duplicate", "out_of_order", "stale")
+
+_log = logging.getLogger("teleteach.messages")
+_SEQ_END = 2**63
+_repr = reprlib.Repr()  # bounded repr for details: hostile values can be deep or long
+_repr.maxlevel, _repr.maxlist, _repr.maxdict = 2, 4, 4
+_repr.maxstring = _repr.maxother = _repr.maxlong = 40
+
+
+class _Message:
+    """Equality by value (numpy arrays compared element-wise); messages are not hashable."""
+
+    __slots__ = ()
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(
+            np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self)
+        )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TeacherState(_Message):
+    """The teacher station's state. Vectors are float64 arrays of shape (3,), base frame, SI."""
+
+    seq: int
+    t: float  # sender time, s
+    x: np.ndarray  # TR end-effector position, m
+    xd: np.ndarray  # TR end-effector velocity, m/s
+    f_h: np.ndarray  # operator force on the TR, N
+    e_in: float = 0.0  # TDPA: cumulative energy into the channel at this port, J (>= 0)
+    e_out: float = 0.0  # TDPA: cumulative energy out of the channel at this port, J (>= 0)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class StudentState(_Message):
+    """The student station's state. Vectors are float64 arrays of shape (3,), base frame, SI."""
+
+    seq: int
+    t: float  # sender time, s
+    x: np.ndarray  # SR end-effector position, m
+    xd: np.ndarray  # SR end-effector velocity, m/s
+    f_ext: np.ndarray  # contact force the SR applies to its environment, N (-z = pressing down)
+    eta: float  # autonomy level, P1 (18)-(21), in [0, 1]
+    x_ref: np.ndarray  # learned motion reference (DMP), m
+    f_ref: np.ndarray  # learned force reference, N
+    omega: float  # learned base frequency, rad/s (>= 0)
+    e_in: float = 0.0  # TDPA, J, as in TeacherState
+    e_out: float = 0.0
+
+
+@dataclass(frozen=True)
+class MessageLimits:
+    """Magnitude limits a received message must respect (per vector component)."""
+
+    max_bytes: int = 4096
+    max_position_m: float = 3.0
+    max_velocity_m_s: float = 10.0
+    max_force_n: float = 1000.0
+    max_omega_rad_s: float = 100.0
+    max_energy_j: float = 1e9
+    max_age_s: float | None = 1.0  # stale if receiver_now - t exceeds it; None disables
+    max_future_s: float = 1.0  # t more than this ahead of receiver_now is out_of_range
+    # (lo, hi) per bounded field, derived once from the limits above.
+    _bounds: dict[str, tuple[float, float]] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if type(self.max_bytes) is not int or self.max_bytes <= 0:
+            raise ValueError(f"max_bytes must be a positive int, got {self.max_bytes!r}")
+        for name in ("max_position_m", "max_velocity_m_s", "max_force_n", "max_omega_rad_s",
+                     "max_energy_j", "max_age_s", "max_future_s"):
+            value = getattr(self, name)
+            if value is None and name == "max_age_s":
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        p, v, f = self.max_position_m, self.max_velocity_m_s, self.max_force_n
+        e = (0.0, float(self.max_energy_j))
+        bounds = {
+            "x": (-p, p), "xd": (-v, v), "f_h": (-f, f), "f_ext": (-f, f),
+            "x_ref": (-p, p), "f_ref": (-f, f), "eta": (0.0, 1.0),
+            "omega": (0.0, float(self.max_omega_rad_s)), "e_in": e, "e_out": e,
+        }
+        object.__setattr__(self, "_bounds", bounds)
+
+
+Message = TeacherState | StudentState
+
+# Field layout per kind, in dataclass order: name -> "seq" | "scalar" | "vector".
+_LAYOUT = {
+    "teacher": {"seq": "seq", "t": "scalar", "x": "vector", "xd": "vector", "f_h": "vector",
+                "e_in": "scalar", "e_out": "scalar"},
+    "student": {"seq": "seq", "t": "scalar", "x": "vector", "xd": "vector", "f_ext": "vector",
+                "eta": "scalar", "x_ref": "vector", "f_ref": "vector", "omega": "scalar",
+                "e_in": "scalar", "e_out": "scalar"},
+}
+_CLASS = {"teacher": TeacherState, "student": StudentState}
+_KEYS = {kind: frozenset(layout) | {"v", "k"} for kind, layout in _LAYOUT.items()}
+
+
+def encode(msg: Message) -> bytes:
+    """The msgpack payload of ``msg``: a map of the field names plus ``v`` and ``k``."""
+    if type(msg) is TeacherState:
+        return msgpack.packb({
+            "v": SCHEMA_VERSION, "k": "teacher", "seq": int(msg.seq), "t": float(msg.t),
+            "x": msg.x.tolist(), "xd": msg.xd.tolist(), "f_h": msg.f_h.tolist(),
+            "e_in": float(msg.e_in), "e_out": float(msg.e_out),
+        })
+    if type(msg) is StudentState:
+        return msgpack.packb({
+            "v": SCHEMA_VERSION, "k": "student", "seq": int(msg.seq), "t": float(msg.t),
+            "x": msg.x.tolist(), "xd": msg.xd.tolist(), "f_ext": msg.f_ext.tolist(),
+            "eta": float(msg.eta), "x_ref": msg.x_ref.tolist(), "f_ref": msg.f_ref.tolist(),
+            "omega": float(msg.omega), "e_in": float(msg.e_in), "e_out": float(msg.e_out),
+        })
+    raise TypeError(f"encode expects a TeacherState or StudentState, got {type(msg).__name__}")
+
+
+def decode(payload: bytes, expect: str, limits: MessageLimits) -> Message:
+    """Parse and validate one payload from a ``expect`` ("teacher"/"student") peer.
+
+    Raises only :class:`MessageError` (for any payload); ValueError for an unknown ``expect``.
+    """
+    layout = _LAYOUT.get(expect)
+    if layout is None:
+        raise ValueError(f"expect must be one of {KINDS}, got {expect!r}")
+    data = _unpack(payload, limits.max_bytes)
+    _check_header(data, expect)
+    bounds = limits._bounds
+    values = {}
+    for name, shape in layout.items():
+        raw = data[name]
+        if shape == "vector":
+            values[name] = _vector(name, raw, bounds[name])
+        elif shape == "scalar":
+            values[name] = _scalar(name, raw, bounds.get(name))
+        else:
+            values[name] = _seq(raw)
+    return _CLASS[expect](**values)
+
+
+def _unpack(payload: bytes, max_bytes: int) -> dict:
+    if isinstance(payload, memoryview):
+        size = payload.nbytes
+    elif isinstance(payload, bytes | bytearray):
+        size = len(payload)
+    else:
+        raise MessageError("malformed", f"payload must be bytes, got {type(payload).__name__}")
+    if size > max_bytes:
+        raise MessageError("malformed", f"payload of {size} bytes exceeds max_bytes={max_bytes}")
+    try:
+        data = msgpack.unpackb(
+            payload, raw=False, strict_map_key=True, max_str_len=256, max_bin_len=256,
+            max_array_len=64, max_map_len=64, max_ext_len=64,
+        )
+    except Exception as exc:  # msgpack raises ValueError subclasses, UnicodeError, StackError...
+        raise MessageError("malformed", f"payload is not one msgpack object: {exc!r}") from None
+    if type(data) is not dict:
+        raise MessageError("malformed", f"payload must be a msgpack map, got {_show(data)}")
+    return data
+
+
+def _check_header(data: dict, expect: str) -> None:
+    expected = _KEYS[expect]
+    keys_ok = data.keys() == expected
+    if not keys_ok:
+        bad_keys = [key for key in data if type(key) is not str]
+        if bad_keys:
+            raise MessageError("malformed", f"map keys must be strings, got {_show(bad_keys)}")
+    if "v" not in data:
+        raise MessageError("version", f"v (schema version) missing, expected {SCHEMA_VERSION}")
+    v = data["v"]
+    if type(v) is not int or v != SCHEMA_VERSION:
+        raise MessageError("version", f"v = {_show(v)}, expected {SCHEMA_VERSION}")
+    if "k" not in data:
+        raise MessageError("schema", f"k (message kind) missing, expected {expect!r}")
+    k = data["k"]
+    if type(k) is not str or k != expect:
+        raise MessageError("schema", f"k = {_show(k)}, expected {expect!r}")
+    if not keys_ok:
+        missing = sorted(expected - data.keys())
+        if missing:
+            raise MessageError("schema", f"field(s) {', '.join(missing)} missing")
+        unknown = sorted(map(_show, data.keys() - expected))
+        raise MessageError("schema", f"unknown field(s) {', '.join(unknown)}")
+
+
+def _seq(raw: object) -> int:
+    if type(raw) is not int or not 0 <= raw < _SEQ_END:
+        raise MessageError("wrong_type", f"seq must be an int in [0, 2**63), got {_show(raw)}")
+    return raw
+
+
+def _number(name: str, raw: object) -> float:
+    """A finite float from a msgpack int or float (never a bool)."""
+    if type(raw) is float:
+        value = raw
+    elif type(raw) is int:
+        value = float(raw)  # msgpack ints are at most 64 bits: always representable
+    else:
+        raise MessageError("wrong_type", f"{name} must be a number, got {_show(raw)}")
+    if not math.isfinite(value):
+        raise MessageError("non_finite", f"{name} = {value!r} is not finite")
+    return value
+
+
+def _scalar(name: str, raw: object, bound: tuple[float, float] | None) -> float:
+    value = _number(name, raw)
+    if bound is not None and not bound[0] <= value <= bound[1]:
+        raise MessageError("out_of_range", f"{name} = {value!r} outside [{bound[0]}, {bound[1]}]")
+    return value
+
+
+def _vector(name: str, raw: object, bound: tuple[float, float]) -> np.ndarray:
+    if type(raw) is not list:
+        raise MessageError("wrong_type", f"{name} must be a list of 3 numbers, got {_show(raw)}")
+    if len(raw) != 3:
+        raise MessageError("wrong_length", f"{name} must have 3 components, got {len(raw)}")
+    lo, hi = bound
+    for item in raw:
+        # Fast path: a float in range is finite. Anything else is explained by _scalar.
+        if type(item) is not float or not lo <= item <= hi:
+            for i, each in enumerate(raw):
+                _scalar(f"{name}[{i}]", each, bound)
+            break
+    out = np.array(raw, dtype=np.float64)
+    out.flags.writeable = False  # a decoded message is shared (Receiver.last): keep it immutable
+    return out
+
+
+def _show(value: object) -> str:
+    """A short, safe repr of a (possibly hostile) decoded value."""
+    return f"{_repr.repr(value)} ({type(value).__name__})"
+
+
+class DelayHistogram:
+    """Mean and p99 of one-way delays without storing samples: fixed 0.1 ms bins to 5 s + overflow.
+
+    The mean is exact (running sum); p99 is the upper edge of its bin, capped at the largest delay
+    seen. Negative delays (clock offset between machines) count in the first bin.
+    """
+
+    BIN_MS = 0.1
+    RANGE_MS = 5000.0
+
+    def __init__(self) -> None:
+        self._bins = np.zeros(int(round(self.RANGE_MS / self.BIN_MS)) + 1, dtype=np.int64)
+        self._last_bin = len(self._bins) - 1
+        self.count = 0
+        self._sum_ms = 0.0
+        self._max_ms = -math.inf
+
+    def add(self, delay_ms: float) -> None:
+        i = min(max(int(delay_ms / self.BIN_MS), 0), self._last_bin)
+        self._bins[i] += 1
+        self.count += 1
+        self._sum_ms += delay_ms
+        if delay_ms > self._max_ms:
+            self._max_ms = delay_ms
+
+    def merge(self, other: DelayHistogram) -> None:
+        """Add ``other``'s samples to this histogram (e.g. both directions of a link)."""
+        self._bins += other._bins
+        self.count += other.count
+        self._sum_ms += other._sum_ms
+        self._max_ms = max(self._max_ms, other._max_ms)
+
+    def mean_ms(self) -> float | None:
+        return self._sum_ms / self.count if self.count else None
+
+    def quantile_ms(self, q: float) -> float | None:
+        if not self.count:
+            return None
+        rank = max(1, math.ceil(q * self.count))
+        i = int(np.searchsorted(np.cumsum(self._bins), rank))
+        return min((i + 1) * self.BIN_MS, self._max_ms)
+
+
+class Receiver:
+    """Validates one peer's stream: decode, then monotonic ``seq``, then age; counts rejections."""
+
+    def __init__(self, expect: str, limits: MessageLimits) -> None:
+        if expect not in KINDS:
+            raise ValueError(f"expect must be one of {KINDS}, got {expect!r}")
+        self.expect = expect
+        self.limits = limits
+        self.accepted = 0
+        self.counts: dict[str, int] = dict.fromkeys(REJECTIONS, 0)
+        self.last: Message | None = None
+        self.delays = DelayHistogram()
+        self._last_seq: int | None = None
+        self._warned: set[str] = set()
+
+    def accept(self, payload: bytes, now: float) -> Message | None:
+        """The validated message, or None if rejected (counted). ``now``: receiver time, s."""
+        try:
+            msg = decode(payload, self.expect, self.limits)
+            self._check_stream(msg, now)
+        except MessageError as err:
+            self._reject(err)
+            return None
+        self._last_seq = msg.seq
+        self.last = msg
+        self.accepted += 1
+        self.delays.add((now - msg.t) * 1e3)
+        return msg
+
+    def _check_stream(self, msg: Message, now: float) -> None:
+        last = self._last_seq
+        if last is not None and msg.seq <= last:
+            kind = "duplicate" if msg.seq == last else "out_of_order"
+            raise MessageError(kind, f"seq = {msg.seq} after accepted seq {last}")
+        age = now - msg.t
+        if self.limits.max_age_s is not None and age > self.limits.max_age_s:
+            raise MessageError("stale", f"t = {msg.t!r} is {age:.3f} s old at receiver time "
+                               f"{now!r} (max_age_s={self.limits.max_age_s})")
+        if -age > self.limits.max_future_s:
+            raise MessageError("out_of_range", f"t = {msg.t!r} is {-age:.3f} s ahead of receiver "
+                               f"time {now!r} (max_future_s={self.limits.max_future_s})")
+
+    def _reject(self, err: MessageError) -> None:
+        self.counts[err.kind] += 1
+        if err.kind not in self._warned:
+            self._warned.add(err.kind)
+            _log.warning("rejected a %s message (%s); further %s rejections are only counted",
+                         self.expect, err, err.kind)
+
+    def reset_sequence(self) -> None:
+        """Forget the last seq (the peer was declared gone; a restarted peer starts again at 0)."""
+        self._last_seq = None
+
+    @property
+    def received(self) -> int:
+        return self.accepted + sum(self.counts.values())
+
+    @property
+    def rejected(self) -> int:
+        return sum(self.counts[kind] for kind in CONTENT_REJECTIONS)
+
+    @property
+    def duplicates(self) -> int:
+        return self.counts["duplicate"]
+
+    @property
+    def reordered(self) -> int:
+        return self.counts["out_of_order"]
+
+    @property
+    def late(self) -> int:
+        return self.counts["stale"]
+
+    def delay_stats(self) -> dict[str, float | None]:
+        """One-way delay of accepted messages (sender stamp to acceptance), ms; None if none."""
+        return {"mean_delay_ms": self.delays.mean_ms(),
+                "p99_delay_ms": self.delays.quantile_ms(0.99)}
+
+    def stats(self) -> dict:
+        """Counters and delay figures for SPEC §6 ``network``."""
+        return {
+            "received": self.received, "accepted": self.accepted, "rejected": self.rejected,
+            "duplicates": self.duplicates, "reordered": self.reordered, "late": self.late,
+            **self.delay_stats(), "counts": dict(self.counts),
+        }

@@ -1,0 +1,84 @@
+"""Task-space control building blocks shared by both stations (P1 §3.1), pure numpy.
+
+A station's controller decides the translational task force ``f_task`` (P1 (2), (6)-(8)); this
+module turns it into joint torques: ``τ = Jₚᵀ f_task + J_rᵀ m_rot + nle + Nᵀ τ_null``, i.e.
+gravity and Coriolis compensation, a high-stiffness orientation impedance, and a compliant
+null-space posture task projected with the dynamically consistent projector, then clamps to the
+real Panda's torque limits and brakes joints approaching their velocity limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from common.panda import DQ_MAX_RAD_S, TAU_MAX_NM
+
+# Tool pointing straight down (tool z along world -z), the pose of both robots' tools.
+R_TOOL_DOWN = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class PostureConfig:
+    """Orientation impedance, null-space posture and limit handling."""
+
+    k_rot_nm_rad: float = 150.0  # high-stiffness rotational impedance
+    d_rot_nm_s_rad: float = 12.0
+    k_null_nm_rad: float = 10.0  # compliant, best-effort posture in the null space
+    d_null_nm_s_rad: float = 2.0
+    dq_brake_fraction: float = 0.9  # start braking a joint at this fraction of its speed limit
+    d_brake_nm_s_rad: float = 20.0
+
+    def __post_init__(self) -> None:
+        for name in ("k_rot_nm_rad", "d_rot_nm_s_rad", "k_null_nm_rad", "d_null_nm_s_rad"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 0.0 < self.dq_brake_fraction < 1.0:
+            raise ValueError(f"dq_brake_fraction must be in (0, 1), got {self.dq_brake_fraction}")
+
+
+class Torque(NamedTuple):
+    """``tau`` (7,) joint torque to apply; ``saturated`` whether any limit clipped it."""
+
+    tau: np.ndarray
+    saturated: bool
+
+
+def rotation_error(R: np.ndarray, R_des: np.ndarray) -> np.ndarray:
+    """Axis-angle vector (world frame) rotating ``R`` onto ``R_des`` (small-angle exact enough)."""
+    E = R_des @ R.T
+    v = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+    s = np.linalg.norm(v)
+    c = 0.5 * (np.trace(E) - 1.0)
+    if s < 1e-12:
+        return v
+    return v * (np.arctan2(s, c) / s)
+
+
+def task_torque(dyn, f_task: np.ndarray, q_nominal: np.ndarray, cfg: PostureConfig) -> Torque:
+    """Joint torque realising the task force ``f_task`` (3,) at the tool for dynamics ``dyn``.
+
+    ``dyn`` is a refreshed :class:`common.dynamics.PandaDynamics` (any object with ``J``, ``Minv``,
+    ``Lambda6``, ``R``, ``nle``, ``q``, ``dq``).
+    """
+    J, dq = dyn.J, dyn.dq
+    omega = J[3:] @ dq
+    m_rot = cfg.k_rot_nm_rad * rotation_error(dyn.R, R_TOOL_DOWN) - cfg.d_rot_nm_s_rad * omega
+    wrench = np.concatenate((f_task, m_rot))
+    tau_null = cfg.k_null_nm_rad * (q_nominal - dyn.q) - cfg.d_null_nm_s_rad * dq
+    # Dynamically consistent null space of the 6-D tool task: N = I - Jᵀ (Λ J M⁻¹).
+    Jbar_T = dyn.Lambda6 @ (J @ dyn.Minv)
+    tau = J.T @ (wrench - Jbar_T @ tau_null) + tau_null + dyn.nle
+    return limit_torque(tau, dq, cfg)
+
+
+def limit_torque(tau: np.ndarray, dq: np.ndarray, cfg: PostureConfig) -> Torque:
+    """Brake joints near their velocity limit, then clamp to the torque limits."""
+    over = np.abs(dq) - cfg.dq_brake_fraction * DQ_MAX_RAD_S
+    braking = over > 0.0
+    if braking.any():
+        tau = tau - np.where(braking, cfg.d_brake_nm_s_rad * np.sign(dq) * over, 0.0)
+    clipped = np.clip(tau, -TAU_MAX_NM, TAU_MAX_NM)
+    return Torque(clipped, bool(braking.any() or np.any(clipped != tau)))

@@ -1,0 +1,134 @@
+"""The scripted, physically coupled human operator holding the teacher robot's handle (SPEC §5).
+
+During a skill's demo the hand is a spring-damper in x-y towards the demonstrated shape and presses
+with the demonstrated normal force ``fz`` in z (P1 §3.3: it keeps doing so as the robot gains
+autonomy, so a wrongly learned skill is felt as resistance). At the start of each demo it grasps the
+handle where it is and blends to the shape over ``approach_s``; during hands-off it lets go.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from common.errors import ConfigError
+from common.scenario import Scenario, SkillSpec
+
+
+def _is_real(v: object) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+@dataclass(frozen=True)
+class OperatorConfig:
+    """Scripted operator settings."""
+
+    approach_s: float = 1.0  # s, blend from the grasp point to the shape (and force from 0)
+    z_damping: float | None = None  # N s/m on the handle's vertical velocity; None: scenario's
+
+    def __post_init__(self) -> None:
+        if not (_is_real(self.approach_s) and self.approach_s >= 0.0):
+            raise ConfigError(
+                f"operator.approach_s: must be a number >= 0 s, got {self.approach_s!r}"
+            )
+        zd = self.z_damping
+        if zd is not None and not (_is_real(zd) and 0.0 <= zd <= 1e3):
+            raise ConfigError(
+                f"operator.z_damping: must be None or a number in [0, 1000] N s/m, got {zd!r}"
+            )
+
+
+class OperatorOutput(NamedTuple):
+    """What the hand does at one tick."""
+
+    f_h: np.ndarray  # (3,) N, force of the hand on the TR end-effector, base frame
+    x_hand: np.ndarray  # (3,) m, where the hand wants the handle (z = current handle z)
+    skill: int  # index of the current skill, -1 before the start or after the end
+    theta: float  # rad, demonstrated phase ω (t − t_start); 0 outside the scenario
+    hands_on: bool  # the hand holds the handle (demo window)
+
+
+def smoothstep(s: float) -> tuple[float, float]:
+    """C1 weight w = 3s² − 2s³ on s clipped to [0, 1], and dw/ds."""
+    s = min(max(s, 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+
+
+class _Shape(NamedTuple):
+    """One skill's Fourier coefficients, rows x, y, fz; ``rate_*`` those of d/dθ."""
+
+    k: np.ndarray  # (n,) harmonic numbers 1..n
+    mean: np.ndarray  # (3,)
+    cos: np.ndarray  # (3, n)
+    sin: np.ndarray  # (3, n)
+    rate_cos: np.ndarray  # (3, n) = k · sin
+    rate_sin: np.ndarray  # (3, n) = −k · cos
+
+    @classmethod
+    def of(cls, skill: SkillSpec) -> _Shape:
+        mean, cos, sin = skill.coefficients()
+        k = np.arange(1.0, cos.shape[1] + 1.0)
+        return cls(k, mean, cos, sin, k * sin, -k * cos)
+
+
+class ScriptedOperator:
+    """The scripted hand, stepped at the station rate; its only state is the current grasp point."""
+
+    def __init__(self, scenario: Scenario, cfg: OperatorConfig | None = None):
+        cfg = cfg if cfg is not None else OperatorConfig()
+        for i, skill in enumerate(scenario.skills):
+            if cfg.approach_s > skill.demo_s:
+                raise ConfigError(
+                    f"operator.approach_s: must not exceed skill[{i}] ({skill.name}) demo of "
+                    f"{skill.demo_s:g} s, got {cfg.approach_s!r}"
+                )
+        self.scenario = scenario
+        self.cfg = cfg
+        self.stiffness = scenario.operator.stiffness  # N/m
+        self.damping = scenario.operator.damping  # N s/m
+        self.z_damping = scenario.operator.damping if cfg.z_damping is None else cfg.z_damping
+        self._center = np.array(scenario.center, dtype=float)
+        self._shapes = [_Shape.of(skill) for skill in scenario.skills]
+        self._windows = [(s.t_start, s.t_hands_off, s.t_end) for s in scenario.skills]
+        self._grasp_skill = -1
+        self._x_grasp = np.zeros(2)
+
+    def _locate(self, t: float) -> int:
+        for i, (t0, _, t1) in enumerate(self._windows):
+            if t0 <= t < t1:
+                return i
+        return -1
+
+    def step(self, t: float, x_t: np.ndarray, xd_t: np.ndarray) -> OperatorOutput:
+        """The hand's force on the TR at time ``t`` given the handle position and velocity (3,)."""
+        i = self._locate(t)
+        if i < 0:
+            return OperatorOutput(np.zeros(3), np.array(x_t, dtype=float), -1, 0.0, False)
+        skill = self.scenario.skills[i]
+        theta = skill.omega * (t - skill.t_start)
+        if t >= skill.t_hands_off:
+            return OperatorOutput(np.zeros(3), np.array(x_t, dtype=float), i, theta, False)
+        if self._grasp_skill != i:  # first tick of this demo: grasp the handle where it is
+            self._grasp_skill = i
+            self._x_grasp = np.array(x_t[:2], dtype=float)
+        shape = self._shapes[i]
+        kt = shape.k * theta
+        c, s = np.cos(kt), np.sin(kt)
+        value = shape.mean + shape.cos @ c + shape.sin @ s  # (3,) x, y offsets and fz
+        rate = skill.omega * (shape.rate_cos @ c + shape.rate_sin @ s)  # d/dt
+        target = self._center + value[:2]
+        if self.cfg.approach_s > 0.0:
+            w, dw_ds = smoothstep((t - skill.t_start) / self.cfg.approach_s)
+            w_rate = dw_ds / self.cfg.approach_s
+        else:
+            w, w_rate = 1.0, 0.0
+        x_hand = (1.0 - w) * self._x_grasp + w * target
+        xd_hand = w * rate[:2] + w_rate * (target - self._x_grasp)
+        f_h = np.empty(3)
+        f_h[:2] = self.stiffness * (x_hand - x_t[:2]) + self.damping * (xd_hand - xd_t[:2])
+        f_h[2] = w * (value[2] - self.z_damping * xd_t[2])
+        return OperatorOutput(f_h, np.array([x_hand[0], x_hand[1], x_t[2]]), i, theta, True)
