@@ -9,7 +9,15 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from common.panda import ARM_JOINTS, FINGER_JOINTS, FLANGE, TOOL_FRAME, PandaConfig, panda_urdf_path
+from common.panda import (
+    ARM_JOINTS,
+    FINGER_JOINTS,
+    FLANGE,
+    SPONGE_HALF_THICKNESS_M,
+    TOOL_FRAME,
+    PandaConfig,
+    panda_urdf_path,
+)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -26,6 +34,10 @@ def build_pinocchio_model(cfg: PandaConfig) -> pin.Model:
     parent = model.frames[flange].parentJoint
     placement = model.frames[flange].placement * pin.SE3(np.eye(3), np.array([0, 0, cfg.tool_offset_m]))
     model.addFrame(pin.Frame(TOOL_FRAME, parent, flange, placement, pin.FrameType.OP_FRAME))
+    # The tool pad's mass, rigidly attached at its rest position (its travel is a few mm).
+    pad_in_flange = np.array([0.0, 0.0, cfg.tool_offset_m - SPONGE_HALF_THICKNESS_M])
+    pad_in_joint = model.frames[flange].placement.act(pad_in_flange)
+    model.inertias[parent] += pin.Inertia(cfg.sponge_mass_kg, pad_in_joint, 1e-5 * np.eye(3))
     model.armature[:] = cfg.armature_kg_m2
     return model
 

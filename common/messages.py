@@ -303,6 +303,8 @@ class DelayHistogram:
             return None
         rank = max(1, math.ceil(q * self.count))
         i = int(np.searchsorted(np.cumsum(self._bins), rank))
+        if i == self._last_bin:  # overflow bin: no upper edge
+            return self._max_ms
         return min((i + 1) * self.BIN_MS, self._max_ms)
 
 

@@ -15,7 +15,9 @@ import numpy as np
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 FLANGE = "panda_hand"  # the body the tool (sponge or handle) is mounted on
-TOOL_FRAME = "tool"  # frame / site at the sponge's contact face, added to both models
+TOOL_FRAME = "tool"
+SPONGE_HALF_SIZE_M = (0.035, 0.035, 0.01)  # the pad box (half extents)
+SPONGE_HALF_THICKNESS_M = SPONGE_HALF_SIZE_M[2]  # frame / site at the sponge's contact face, added to both models
 
 # Limits of the real Panda (Franka datasheet, also in the URDF).
 TAU_MAX_NM = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
@@ -40,6 +42,7 @@ class PandaConfig:
     armature_kg_m2: float = 0.1  # reflected rotor inertia per joint (the URDF has none)
     joint_damping_nm_s: float = 0.05  # viscous joint friction, simulated only (unmodelled)
     tool_offset_m: float = 0.14  # tool contact face along the flange z axis, from panda_hand
+    sponge_mass_kg: float = 0.05  # the tool pad (sponge on the student, handle on the teacher)
     q_nominal: tuple[float, ...] = (0.0, 0.1, 0.0, -2.2, 0.0, 2.3, 0.785)  # posture seed
 
     def __post_init__(self) -> None:
@@ -49,5 +52,7 @@ class PandaConfig:
             raise ValueError(f"joint_damping_nm_s must be >= 0, got {self.joint_damping_nm_s}")
         if not 0.0 <= self.tool_offset_m <= 0.3:
             raise ValueError(f"tool_offset_m must be in [0, 0.3] m, got {self.tool_offset_m}")
+        if not 0.0 < self.sponge_mass_kg <= 1.0:
+            raise ValueError(f"sponge_mass_kg must be in (0, 1] kg, got {self.sponge_mass_kg}")
         if len(self.q_nominal) != 7:
             raise ValueError(f"q_nominal needs 7 joint angles, got {len(self.q_nominal)}")

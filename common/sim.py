@@ -16,6 +16,7 @@ import numpy as np
 from common.panda import (
     ARM_JOINTS,
     FLANGE,
+    SPONGE_HALF_SIZE_M,
     TAU_MAX_NM,
     TOOL_FRAME,
     PandaConfig,
@@ -23,7 +24,6 @@ from common.panda import (
     panda_urdf_path,
 )
 
-_SPONGE_HALF_M = (0.035, 0.035, 0.015)
 _TABLE_HALF_M = (0.35, 0.5, 0.02)
 
 
@@ -35,20 +35,31 @@ class SceneConfig:
     table: bool = False
     table_height_m: float = 0.20  # height of the table top in the robot base frame
     table_x_m: float = 0.55  # centre of the table top (its edge stays clear of the base)
-    # MuJoCo direct (negative) solref: stiffness and damping of the sponge contact. With the
-    # constant solimp below the normal force is linear in penetration: about 1.9 kN/m at the
-    # tool in the workspace (measured in tests/test_robot_model.py).
-    sponge_solref: tuple[float, float] = (-15.0, -3.0)
-    sponge_solimp: tuple[float, ...] = (0.5, 0.5, 0.001, 0.5, 2.0)
-    friction: float = 0.3  # sliding friction coefficient sponge-table
+    sponge_stiffness_n_m: float = 2000.0  # the sponge pad's compression spring
+    sponge_damping_n_s_m: float = 10.0
+    sponge_travel_m: float = 0.03  # compression before it bottoms out
+    # Pad-table contact: near-rigid (direct solref, impedance close to 1), so the compliance
+    # felt at the tool is the sponge's spring.
+    contact_solref: tuple[float, float] = (-1e5, -600.0)
+    contact_solimp: tuple[float, ...] = (0.99, 0.99, 0.001, 0.5, 2.0)
+    friction: float = 0.3  # Coulomb coefficient sponge-table (regularised, see PandaSim)
+    friction_v_eps_m_s: float = 0.005  # below this sliding speed friction turns viscous
 
     def __post_init__(self) -> None:
         if not 0.0001 <= self.timestep_s <= 0.01:
             raise ValueError(f"timestep_s must be in [0.0001, 0.01] s, got {self.timestep_s}")
         if not 0.0 <= self.friction <= 2.0:
             raise ValueError(f"friction must be in [0, 2], got {self.friction}")
-        if not (self.sponge_solref[0] < 0 and self.sponge_solref[1] < 0):
-            raise ValueError(f"sponge_solref must be (-stiffness, -damping), got {self.sponge_solref}")
+        if not 100.0 <= self.sponge_stiffness_n_m <= 1e5:
+            raise ValueError(
+                f"sponge_stiffness_n_m must be in [100, 1e5] N/m, got {self.sponge_stiffness_n_m}"
+            )
+        if not 0.0 <= self.sponge_damping_n_s_m <= 1e3:
+            raise ValueError(
+                f"sponge_damping_n_s_m must be in [0, 1000], got {self.sponge_damping_n_s_m}"
+            )
+        if not 0.001 <= self.sponge_travel_m <= 0.1:
+            raise ValueError(f"sponge_travel_m must be in [0.001, 0.1] m, got {self.sponge_travel_m}")
 
 
 def _urdf_for_mujoco() -> str:
@@ -88,16 +99,33 @@ def build_model(panda: PandaConfig, scene: SceneConfig) -> mujoco.MjModel:
     site = flange.add_site()
     site.name = TOOL_FRAME
     site.pos = [0.0, 0.0, panda.tool_offset_m]
-    sponge = flange.add_geom()
+    # The sponge: a light pad on a slide joint along the tool axis, held by a spring-damper
+    # (its compression is the sponge's), touching the table through a near-rigid contact.
+    # MuJoCo's soft contacts are not springs under a sliding, force-controlled load (their
+    # penetration follows the applied acceleration), so the compliance is a joint's.
+    pad = flange.add_body()
+    pad.name = "sponge"
+    pad.pos = [0.0, 0.0, panda.tool_offset_m - SPONGE_HALF_SIZE_M[2]]
+    pad.mass = panda.sponge_mass_kg
+    pad.inertia = [1e-5, 1e-5, 1e-5]
+    slide = pad.add_joint()
+    slide.name = "sponge"
+    slide.type = mujoco.mjtJoint.mjJNT_SLIDE
+    slide.axis = [0.0, 0.0, 1.0]  # along the tool: negative = compressed towards the flange
+    slide.range = [-scene.sponge_travel_m, 0.0]
+    slide.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    slide.stiffness = [scene.sponge_stiffness_n_m, 0.0, 0.0]
+    slide.damping = [scene.sponge_damping_n_s_m, 0.0, 0.0]
+    sponge = pad.add_geom()
     sponge.name = "sponge"
     sponge.type = mujoco.mjtGeom.mjGEOM_BOX
-    sponge.size = list(_SPONGE_HALF_M)
-    sponge.pos = [0.0, 0.0, panda.tool_offset_m - _SPONGE_HALF_M[2]]
-    sponge.mass = 0.0  # the flange keeps its URDF inertia, so Pinocchio's model stays exact
+    sponge.size = list(SPONGE_HALF_SIZE_M)
+    sponge.mass = 0.0
+    sponge.margin = 0.002  # keeps the resting contact detected from step to step
     sponge.contype, sponge.conaffinity = 2, 2
-    sponge.friction = [scene.friction, 0.005, 0.0001]
-    sponge.solref = list(scene.sponge_solref)
-    sponge.solimp = list(scene.sponge_solimp)
+    sponge.condim = 1  # frictionless in the solver: sliding friction is applied by PandaSim
+    sponge.solref = list(scene.contact_solref)
+    sponge.solimp = list(scene.contact_solimp)
     sponge.rgba = [0.95, 0.85, 0.2, 1.0]
     if scene.table:
         table = spec.worldbody.add_geom()
@@ -106,7 +134,7 @@ def build_model(panda: PandaConfig, scene: SceneConfig) -> mujoco.MjModel:
         table.size = list(_TABLE_HALF_M)
         table.pos = [scene.table_x_m, 0.0, scene.table_height_m - _TABLE_HALF_M[2]]
         table.contype, table.conaffinity = 1, 3
-        table.friction = [scene.friction, 0.005, 0.0001]
+        table.condim = 1
         table.rgba = [0.6, 0.5, 0.4, 1.0]
     return spec.compile()
 
@@ -124,6 +152,13 @@ class PandaSim:
         if not np.array_equal(self._dofs, np.arange(7)):
             raise RuntimeError(f"arm joints are not the first 7 dofs: {self._dofs}")
         self.tau_applied = np.zeros(7)
+        self._flange_body = self.model.body(FLANGE).id
+        self._pad_body = self.model.body("sponge").id
+        self._zero3 = np.zeros(3)
+        self._qfrc_tool = np.zeros(self.model.nv)
+        self._qfrc_friction = np.zeros(self.model.nv)
+        self._vel6 = np.zeros(6)
+        self._f_friction = np.zeros(3)
 
     @property
     def dt(self) -> float:
@@ -135,7 +170,7 @@ class PandaSim:
 
     def reset(self, q: np.ndarray) -> None:
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:7] = q
+        self.data.qpos[:7] = q  # the sponge (dof 7) starts uncompressed
         mujoco.mj_forward(self.model, self.data)
 
     def q(self) -> np.ndarray:
@@ -145,16 +180,63 @@ class PandaSim:
         return self.data.qvel[:7].copy()
 
     def read(self, q_out: np.ndarray, dq_out: np.ndarray, tau_contact_out: np.ndarray) -> None:
-        """Copy joint positions, velocities and the contact joint torques into caller buffers."""
+        """Copy joint positions, velocities and the joint torques the contacts (normal and
+        friction) produce into caller buffers."""
         q_out[:] = self.data.qpos[:7]
         dq_out[:] = self.data.qvel[:7]
-        tau_contact_out[:] = self.data.qfrc_constraint[:7]
+        tau_contact_out[:] = self.data.qfrc_constraint[:7] + self._qfrc_friction[:7]
 
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques (clamped by the motors' ranges) and advance one timestep."""
+        self._friction()
+        np.add(self._qfrc_tool, self._qfrc_friction, out=self.data.qfrc_applied)
         self.data.ctrl[:] = tau
         mujoco.mj_step(self.model, self.data)
         self.tau_applied[:] = self.data.actuator_force
+
+    def _friction(self) -> None:
+        """Regularised Coulomb friction of the sponge on the table, f_t = −μ N v_t/√(v_t² + ε²),
+        from the normal forces of the last step. (MuJoCo's own friction cone makes a light,
+        sprung pad chatter in and out of contact while it slides.)"""
+        self._qfrc_friction[:] = 0.0
+        d = self.data
+        if d.ncon == 0 or self.scene.friction == 0.0:
+            self._f_friction[:] = 0.0
+            return
+        con = d.contact[: d.ncon]
+        mine = (self.model.geom_bodyid[con.geom1] == self._pad_body) | (
+            self.model.geom_bodyid[con.geom2] == self._pad_body
+        )
+        normal = d.efc_force[con.efc_address[mine]]
+        n_total = float(normal.sum())
+        if n_total <= 0.0:
+            self._f_friction[:] = 0.0
+            return
+        point = (normal @ con.pos[mine]) / n_total
+        mujoco.mj_objectVelocity(
+            self.model, d, mujoco.mjtObj.mjOBJ_BODY, self._pad_body, self._vel6, 0
+        )
+        v_t = self._vel6[3:5]
+        eps = self.scene.friction_v_eps_m_s
+        self._f_friction[:2] = -self.scene.friction * n_total * v_t / np.sqrt(v_t @ v_t + eps * eps)
+        self._f_friction[2] = 0.0
+        mujoco.mj_applyFT(
+            self.model, d, self._f_friction, self._zero3, point, self._pad_body,
+            self._qfrc_friction,
+        )
+
+    def set_tool_force(self, f: np.ndarray) -> None:
+        """Apply force ``f`` (3,) at the tool point (the operator's hand), held until changed."""
+        self._qfrc_tool[:] = 0.0
+        mujoco.mj_applyFT(
+            self.model,
+            self.data,
+            np.asarray(f, dtype=float),
+            self._zero3,
+            self.data.site_xpos[self._site],
+            self._flange_body,
+            self._qfrc_tool,
+        )
 
     def tool_position(self) -> np.ndarray:
         return self.data.site_xpos[self._site].copy()

@@ -39,6 +39,20 @@ class PostureConfig:
             raise ValueError(f"dq_brake_fraction must be in (0, 1), got {self.dq_brake_fraction}")
 
 
+@dataclass(frozen=True)
+class Gains:
+    """A translational stiffness and damping (isotropic)."""
+
+    k_n_m: float
+    d_n_s_m: float
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.k_n_m <= 20_000.0:
+            raise ValueError(f"k_n_m must be in [0, 20000] N/m, got {self.k_n_m}")
+        if not 0.0 <= self.d_n_s_m <= 2_000.0:
+            raise ValueError(f"d_n_s_m must be in [0, 2000] N s/m, got {self.d_n_s_m}")
+
+
 class Torque(NamedTuple):
     """``tau`` (7,) joint torque to apply; ``saturated`` whether any limit clipped it."""
 

@@ -1,0 +1,52 @@
+"""Peer presence from the stream of valid messages (SPEC §4): present, gone, back.
+
+The peer is *present* while its last valid message is younger than ``timeout_s``; a transport
+that offers liveliness tokens (Zenoh) can also report a vanished peer sooner. Pure: time is
+passed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    peer_timeout_ms: float = 100.0  # no valid message for this long: the peer is gone
+    resume_ramp_s: float = 0.5  # when the peer is (back) there, couple to it over this time
+
+    def __post_init__(self) -> None:
+        if not 1.0 <= self.peer_timeout_ms <= 60_000.0:
+            raise ValueError(f"peer_timeout_ms must be in [1, 60000] ms, got {self.peer_timeout_ms}")
+        if not 0.0 <= self.resume_ramp_s <= 10.0:
+            raise ValueError(f"resume_ramp_s must be in [0, 10] s, got {self.resume_ramp_s}")
+
+
+@dataclass
+class PeerMonitor:
+    timeout_s: float
+    present: bool = False
+    last_valid_s: float = float("-inf")
+    since_s: float = float("nan")  # when the current present/gone state began
+    events: list[tuple[float, str]] = field(default_factory=list)
+    _token_seen: bool = False
+
+    def on_valid(self, now: float) -> None:
+        """A valid message from the peer was accepted at ``now``."""
+        self.last_valid_s = now
+
+    def update(self, now: float, token_alive: bool | None = None) -> str | None:
+        """Re-evaluate presence at ``now``; returns ``"present"`` or ``"lost"`` on a change."""
+        if token_alive:
+            self._token_seen = True
+        elif token_alive is False and self._token_seen:  # a token that was there vanished
+            self._token_seen = False
+            self.last_valid_s = float("-inf")  # only a message after this brings the peer back
+        alive = now - self.last_valid_s <= self.timeout_s
+        if alive == self.present:
+            return None
+        self.present = alive
+        self.since_s = now
+        event = "present" if alive else "lost"
+        self.events.append((now, event))
+        return event

@@ -1,0 +1,164 @@
+"""Fixed-rate control loop on the monotonic clock, with absolute deadlines (SPEC §3).
+
+Catch-up policy. Tick k is due at ``t0 + k·period``; deadlines never drift. A tick that starts
+late runs at once, without sleeping, so short hiccups are absorbed by running the next ticks
+back to back. If the loop falls more than ``catchup_ms`` behind (the VM stalls a process for tens
+of ms at times), the missed *control* ticks are not replayed: the simulated world is advanced
+through them under the last command (zero-order hold, as a real robot's plant keeps moving when
+its controller misses cycles) and they are counted as ``skipped``. So the station's simulated time
+never lags wall time by more than ``catchup_ms`` plus one tick, and every skipped tick is reported.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    rate_hz: float = 1000.0
+    catchup_ms: float = 10.0  # beyond this lag, missed control ticks are skipped (world under ZOH)
+
+    def __post_init__(self) -> None:
+        if not 1.0 <= self.rate_hz <= 10000.0:
+            raise ValueError(f"rate_hz must be in [1, 10000], got {self.rate_hz}")
+        if not 0.0 <= self.catchup_ms <= 1000.0:
+            raise ValueError(f"catchup_ms must be in [0, 1000] ms, got {self.catchup_ms}")
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+class Steppable(Protocol):
+    def tick(self) -> None:
+        """One control tick: sense, receive, control, send, advance the world by one period."""
+
+    def coast(self, n: int) -> None:
+        """Advance the world by ``n`` periods under the last command (no control, no messages)."""
+
+
+class LoopStats:
+    """Tick counts, start lateness and work time of a loop. Bounded memory (reservoir of work
+    times for the percentile, a running maximum of lag)."""
+
+    _RESERVOIR = 200_000
+
+    def __init__(self, rate_hz: float) -> None:
+        self.rate_hz = rate_hz
+        self.reset()
+
+    def reset(self) -> None:
+        self.ticks = 0  # periods the world advanced (control ticks + skipped)
+        self.control_ticks = 0
+        self.skipped = 0
+        self.overruns = 0  # control ticks that started more than one period after their deadline
+        self.late_starts = 0  # same as overruns, kept for clarity of the on-time fraction
+        self.max_lag_ms = 0.0
+        self.wall_s = 0.0
+        self._work = np.zeros(self._RESERVOIR)
+        self._n_work = 0
+
+    def record(self, lateness_s: float, work_s: float, period_s: float) -> None:
+        self.ticks += 1
+        self.control_ticks += 1
+        if lateness_s > period_s:
+            self.overruns += 1
+        self.max_lag_ms = max(self.max_lag_ms, 1e3 * lateness_s)
+        self._work[self._n_work % self._RESERVOIR] = work_s
+        self._n_work += 1
+
+    def record_skip(self, n: int, lateness_s: float) -> None:
+        self.ticks += n
+        self.skipped += n
+        self.max_lag_ms = max(self.max_lag_ms, 1e3 * lateness_s)
+
+    def work_ms(self) -> np.ndarray:
+        return 1e3 * self._work[: min(self._n_work, self._RESERVOIR)]
+
+    def summary(self) -> dict:
+        work = self.work_ms()
+        on_time = self.control_ticks - self.overruns
+        return {
+            "rate_hz": self.rate_hz,
+            "ticks": self.ticks,
+            "control_ticks": self.control_ticks,
+            "skipped": self.skipped,
+            "overruns": self.overruns,
+            "on_time_fraction": on_time / self.ticks if self.ticks else 0.0,
+            "max_lag_ms": self.max_lag_ms,
+            "median_tick_ms": float(np.median(work)) if work.size else 0.0,
+            "p99_tick_ms": float(np.percentile(work, 99)) if work.size else 0.0,
+            "wall_s": self.wall_s,
+        }
+
+
+class RateLoop:
+    """Paces a :class:`Steppable` at ``cfg.rate_hz`` in real time. Clock and sleep are injected
+    so the policy is testable with a fake clock."""
+
+    def __init__(
+        self,
+        cfg: LoopConfig,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        self.cfg = cfg
+        self.clock = clock
+        self.sleep = sleep
+        self.stats = LoopStats(cfg.rate_hz)
+        self._t0 = 0.0
+        self._k = 0
+
+    def start(self) -> None:
+        self._t0 = self.clock()
+        self._k = 0
+        self.stats.reset()
+
+    def restart_stats(self) -> None:
+        """Start counting afresh from now on (e.g. once the peer is there), deadlines unchanged."""
+        self.stats.reset()
+        self._stats_t0 = self.clock()
+
+    def run_once(self, station: Steppable) -> None:
+        """Wait for the next deadline and run one tick (or skip, by the catch-up policy)."""
+        period = self.cfg.period_s
+        deadline = self._t0 + self._k * period
+        now = self.clock()
+        if now < deadline:
+            self.sleep(deadline - now)
+            now = self.clock()
+        lateness = now - deadline
+        if lateness > 1e-3 * self.cfg.catchup_ms:
+            n = int(lateness / period)  # whole periods missed; the current one is run below
+            station.coast(n)
+            self.stats.record_skip(n, lateness)
+            self._k += n
+            deadline = self._t0 + self._k * period
+            lateness = now - deadline
+        station.tick()
+        self.stats.record(lateness, self.clock() - now, period)
+        self._k += 1
+
+    def run(self, station: Steppable, should_stop: Callable[[], bool]) -> LoopStats:
+        if self._k == 0:
+            self.start()
+        self._stats_t0 = self.clock()
+        while not should_stop():
+            self.run_once(station)
+        self.stats.wall_s = self.clock() - self._stats_t0
+        return self.stats
+
+    @property
+    def sim_time_s(self) -> float:
+        """Simulated time elapsed since start (ticks × period)."""
+        return self._k * self.cfg.period_s
+
+    def lag_s(self) -> float:
+        """How far simulated time is behind wall time right now."""
+        return (self.clock() - self._t0) - self.sim_time_s

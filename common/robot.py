@@ -1,0 +1,84 @@
+"""One simulated Panda with its dynamics and task-space torque law, as a station drives it.
+
+Owns the MuJoCo simulation and the Pinocchio dynamics of the same URDF and the buffers they share,
+so a station only deals in task-space forces: ``sense()``, ``command(f_task)``, ``step()``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from common.dynamics import PandaDynamics
+from common.panda import PandaConfig
+from common.sim import PandaSim, SceneConfig
+from common.task_control import R_TOOL_DOWN, PostureConfig, Torque, task_torque
+
+
+class Robot:
+    """A torque-controlled Panda whose tool starts at ``start_xyz`` pointing down."""
+
+    def __init__(
+        self, panda: PandaConfig, scene: SceneConfig, posture: PostureConfig, start_xyz
+    ) -> None:
+        self.sim = PandaSim(panda, scene)
+        self.dyn = PandaDynamics(panda)
+        self.posture = posture
+        start = np.asarray(start_xyz, dtype=float)
+        q0 = self.dyn.inverse_kinematics(start, R_TOOL_DOWN, np.array(panda.q_nominal))
+        reached, _ = self.dyn.tool_pose(q0)
+        if np.linalg.norm(reached - start) > 1e-4:
+            raise ValueError(f"start position {start.tolist()} is out of the Panda's reach")
+        self.q_nominal = q0  # null-space posture target
+        self.sim.reset(q0)
+        self.q = np.zeros(7)
+        self.dq = np.zeros(7)
+        self.tau_contact = np.zeros(7)
+        self.tau = np.zeros(7)
+        self.saturated = False
+        self._tool_force = np.zeros(3)
+        self.sense()
+        self.tau[:] = self.dyn.g
+
+    @property
+    def dt(self) -> float:
+        return self.sim.dt
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.dyn.x
+
+    @property
+    def xd(self) -> np.ndarray:
+        return self.dyn.xd
+
+    def sense(self) -> None:
+        """Read joint state and contact torques, refresh the dynamics terms."""
+        self.sim.read(self.q, self.dq, self.tau_contact)
+        self.dyn.update(self.q, self.dq)
+
+    def contact_force(self) -> np.ndarray:
+        """Force the tool applies to its environment (N, base frame), estimated from the joint
+        torques the contacts produce, as a Panda estimates it: f = −[(J Jᵀ)⁻¹ J τ_c]_{0:3}."""
+        J = self.dyn.J
+        wrench_on_robot = np.linalg.solve(J @ J.T, J @ self.tau_contact)
+        return -wrench_on_robot[:3]
+
+    def command(self, f_task: np.ndarray) -> Torque:
+        """Set the joint torque that realises task force ``f_task`` (applied at the next step)."""
+        out = task_torque(self.dyn, f_task, self.q_nominal, self.posture)
+        self.tau[:] = out.tau
+        self.saturated = out.saturated
+        return out
+
+    def apply_tool_force(self, f: np.ndarray) -> None:
+        """An external force at the tool (the operator's hand), held until changed."""
+        self._tool_force[:] = f
+        self.sim.set_tool_force(self._tool_force)
+
+    def step(self) -> None:
+        self.sim.step(self.tau)
+
+    def coast(self, n: int) -> None:
+        """Advance ``n`` steps under the last command (zero-order hold)."""
+        for _ in range(n):
+            self.sim.step(self.tau)

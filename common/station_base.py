@@ -1,0 +1,87 @@
+"""What both stations share: the clock, the peer link, the message receiver, the trace.
+
+A station is stepped by a runner (the real-time :class:`common.loop.RateLoop` or the lockstep
+runner): :meth:`tick` once per period, :meth:`coast` through skipped periods.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from common.liveliness import LinkConfig, PeerMonitor
+from common.messages import Message, MessageLimits, Receiver, encode
+from common.transport import Transport, peer_of
+
+
+class PeerLink:
+    """Receives and validates the peer's messages, tracks its presence, publishes ours.
+
+    ``clock`` gives the time base of stamps, delays and the liveliness timeout (simulated time in
+    lockstep, wall time in real time).
+    """
+
+    def __init__(
+        self,
+        role: str,
+        transport: Transport,
+        link: LinkConfig,
+        limits: MessageLimits,
+        clock: Callable[[], float],
+    ) -> None:
+        self.role = role
+        self.transport = transport
+        self.cfg = link
+        self.clock = clock
+        self.receiver = Receiver(peer_of(role), limits)
+        self.monitor = PeerMonitor(1e-3 * link.peer_timeout_ms)
+        self.last: Message | None = None
+        self.sent = 0
+        self.seq = 0
+        self.coupled_since = float("inf")  # clock time the current presence began
+
+    def poll(self) -> str | None:
+        """Take every pending message; returns "present" / "lost" when presence changes."""
+        now = self.clock()
+        for payload in self.transport.drain():
+            msg = self.receiver.accept(payload, now)
+            if msg is not None:
+                self.last = msg
+                self.monitor.on_valid(now)
+        event = self.monitor.update(now, self.transport.peer_token_alive())
+        if event == "present":
+            self.coupled_since = now
+        elif event == "lost":
+            self.receiver.reset_sequence()  # a restarted peer counts its seq from 0 again
+            self.coupled_since = float("inf")
+        return event
+
+    @property
+    def present(self) -> bool:
+        return self.monitor.present
+
+    def coupling(self) -> float:
+        """Weight in [0, 1] of the coupling to the peer: ramps in after (re)appearance."""
+        if not self.monitor.present:
+            return 0.0
+        ramp = self.cfg.resume_ramp_s
+        if ramp <= 0.0:
+            return 1.0
+        s = min(max((self.clock() - self.coupled_since) / ramp, 0.0), 1.0)
+        return s * s * (3.0 - 2.0 * s)
+
+    def publish(self, make: Callable[[int, float], Message]) -> None:
+        self.transport.publish(encode(make(self.seq, self.clock())))
+        self.seq += 1
+        self.sent += 1
+
+    def stats(self) -> dict:
+        s = self.receiver.stats()
+        s["sent"] = self.sent
+        s["events"] = [{"t": t, "event": e} for t, e in self.monitor.events]
+        return s
+
+
+def rms(sum_sq: float, n: int) -> float | None:
+    return float(np.sqrt(sum_sq / n)) if n else None

@@ -1,0 +1,280 @@
+"""The Zenoh transport (SPEC §4): the only module of the project that imports ``zenoh``.
+
+One session per process. A station publishes its state with explicit QoS (drop on congestion,
+high priority, express), reads the peer's state from a ring channel without blocking, and watches
+the peer's liveliness token through a callback that only flips a flag.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import zenoh
+
+from common.errors import TransportError
+from common.transport import alive_key, peer_of, state_key
+
+MODES = ("peer", "client")
+PRIORITIES = {
+    "real_time": zenoh.Priority.REAL_TIME,
+    "interactive_high": zenoh.Priority.INTERACTIVE_HIGH,
+    "interactive_low": zenoh.Priority.INTERACTIVE_LOW,
+    "data_high": zenoh.Priority.DATA_HIGH,
+    "data": zenoh.Priority.DATA,
+}
+_ENDPOINT = re.compile(r"^[a-z][a-z0-9+.-]*/\S+$")
+_KEY_CHUNK = re.compile(r"^[^/*$?#\s]+$")
+_RUST_LOCATION = re.compile(r" at /\S+?\.rs:\d+\.?")
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    """How this process joins the Zenoh network (the ``[zenoh]`` table of a station config).
+
+    ``retry_ms`` is the constant period at which lost ``connect`` endpoints are retried (zenoh's
+    default backs off from 1 s to 4 s, too slow to see a restarted peer come back).
+    ``rx_queue`` is how many of the peer's newest messages are kept between two ``drain()``.
+    """
+
+    mode: str = "peer"
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+    priority: str = "real_time"
+    express: bool = True
+    rx_queue: int = 256
+    retry_ms: int = 100
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"zenoh.mode must be one of {MODES}, got {self.mode!r}")
+        for name in ("listen", "connect"):
+            _check_endpoints(name, getattr(self, name))
+        for name in ("multicast_scouting", "express"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"zenoh.{name} must be true or false, got {getattr(self, name)!r}")
+        if self.priority not in PRIORITIES:
+            raise ValueError(
+                f"zenoh.priority must be one of {tuple(PRIORITIES)}, got {self.priority!r}"
+            )
+        for name in ("rx_queue", "retry_ms"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"zenoh.{name} must be a positive integer, got {value!r}")
+        if self.mode == "client" and self.listen:
+            raise ValueError("zenoh.listen must be empty in client mode (a client cannot listen)")
+        if not (self.listen or self.connect or self.multicast_scouting):
+            raise ValueError(
+                "zenoh: with multicast_scouting off, give a listen or a connect endpoint, "
+                "otherwise this session can meet no one"
+            )
+        if self.mode == "client" and not self.connect and not self.multicast_scouting:
+            raise ValueError("zenoh.connect: a client needs an endpoint to connect to")
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ZenohConfig:
+        """Build from a TOML table; lists become tuples, unknown keys are an error."""
+        known = [f.name for f in fields(cls)]
+        unknown = sorted(set(d) - set(known))
+        if unknown:
+            raise ValueError(f"unknown zenoh config key(s) {unknown}; valid keys: {known}")
+        kw = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        return cls(**kw)
+
+
+def _check_endpoints(name: str, endpoints: object) -> None:
+    if not isinstance(endpoints, tuple):
+        raise ValueError(
+            f"zenoh.{name} must be a tuple of endpoints such as ('tcp/127.0.0.1:7447',), "
+            f"got {endpoints!r}"
+        )
+    for ep in endpoints:
+        if not isinstance(ep, str) or not _ENDPOINT.match(ep):
+            raise ValueError(
+                f"zenoh.{name}: {ep!r} is not an endpoint of the form <proto>/<address>, "
+                "e.g. 'tcp/127.0.0.1:7447'"
+            )
+
+
+def _reason(err: Exception) -> str:
+    """A zenoh error message without the Rust source locations."""
+    return _RUST_LOCATION.sub("", str(err)).strip()
+
+
+def to_zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
+    """The ``zenoh.Config`` for ``cfg`` (zenoh defaults for everything not named here)."""
+    zcfg = zenoh.Config()
+    retry = {"period_init_ms": cfg.retry_ms, "period_max_ms": cfg.retry_ms}
+    zcfg.insert_json5("mode", json.dumps(cfg.mode))
+    zcfg.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
+    zcfg.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    zcfg.insert_json5("connect/retry", json.dumps({**retry, "period_increase_factor": 1.0}))
+    zcfg.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
+    return zcfg
+
+
+def open_session(cfg: ZenohConfig) -> zenoh.Session:
+    """Open a zenoh session; :class:`TransportError` names the endpoints and the cause."""
+    where = f"mode={cfg.mode}, listen={list(cfg.listen)}, connect={list(cfg.connect)}"
+    try:
+        return zenoh.open(to_zenoh_config(cfg))
+    except zenoh.ZError as e:
+        reason = _reason(e)
+        if "Address already in use" in reason:
+            reason += " (another station or zenohd already listens there?)"
+        raise TransportError(f"cannot open a zenoh session ({where}): {reason}") from e
+
+
+def declare_publisher(session: zenoh.Session, key: str, cfg: ZenohConfig) -> zenoh.Publisher:
+    """A publisher on ``key`` that drops rather than blocks on congestion, with ``cfg``'s QoS."""
+    return session.declare_publisher(
+        key,
+        congestion_control=zenoh.CongestionControl.DROP,
+        priority=PRIORITIES[cfg.priority],
+        express=cfg.express,
+    )
+
+
+def subscribe_bytes(
+    session: zenoh.Session, key: str, on_payload: Callable[[bytes], None]
+) -> zenoh.Subscriber:
+    """A callback subscriber handing each payload as ``bytes``; keep the returned object alive.
+
+    The callback runs on a zenoh thread: it must not block.
+    """
+    return session.declare_subscriber(key, lambda sample: on_payload(sample.payload.to_bytes()))
+
+
+class FifoReceiver:
+    """The payloads of ``key`` in arrival order, read blocking or not: for tools and benchmarks
+    (a control loop reads :meth:`ZenohTransport.drain`). A full channel stalls zenoh's reader.
+
+    A blocked :meth:`recv` is released, with :class:`TransportError`, by closing the session.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, capacity: int = 1024) -> None:
+        self.key = key
+        self._sub = session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
+
+    def recv(self) -> bytes:
+        try:
+            return self._sub.recv().payload.to_bytes()
+        except zenoh.ZError as e:
+            raise TransportError(f"receiving on {self.key!r}: {_reason(e)}") from e
+
+    def try_recv(self) -> bytes | None:
+        sample = self._sub.try_recv()
+        return None if sample is None else sample.payload.to_bytes()
+
+    def undeclare(self) -> None:
+        self._sub.undeclare()
+
+
+def declare_token(session: zenoh.Session, key: str) -> zenoh.LivelinessToken:
+    """A liveliness token on ``key``, present while this session lives (keep it)."""
+    return session.liveliness().declare_token(key)
+
+
+class PeerWatch:
+    """Whether a liveliness token is present, kept as a flag by zenoh's callback thread."""
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self._present = threading.Event()
+        self._sub = session.liveliness().declare_subscriber(key, self._on_sample, history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._present.set()
+        else:
+            self._present.clear()
+
+    @property
+    def alive(self) -> bool:
+        return self._present.is_set()
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block until the token is present or ``timeout_s`` passes; whether it is present."""
+        return self._present.wait(timeout_s)
+
+    def undeclare(self) -> None:
+        self._sub.undeclare()
+
+
+class ZenohTransport:
+    """One station's end of the link over Zenoh (implements :class:`common.transport.Transport`).
+
+    Publishes on ``state_key(session_name, role)``, receives the peer's state key, holds a token
+    on ``alive_key(session_name, role)`` and watches the peer's. ``publish`` never raises on a
+    send failure: it counts it in ``send_errors``.
+    """
+
+    def __init__(self, role: str, session_name: str, cfg: ZenohConfig) -> None:
+        self.role = role
+        self.peer = peer_of(role)
+        if not _KEY_CHUNK.match(session_name):
+            raise ValueError(
+                f"session name must be one key chunk (no '/', '*', '$', '?', '#' or blanks), "
+                f"got {session_name!r}"
+            )
+        self.session_name = session_name
+        self.send_errors = 0
+        self._closed = False
+        self._session = open_session(cfg)
+        try:
+            self._pub = declare_publisher(self._session, state_key(session_name, role), cfg)
+            self._sub = self._session.declare_subscriber(
+                state_key(session_name, self.peer), zenoh.handlers.RingChannel(cfg.rx_queue)
+            )
+            self._token = declare_token(self._session, alive_key(session_name, role))
+            self._watch = PeerWatch(self._session, alive_key(session_name, self.peer))
+        except zenoh.ZError as e:
+            self._session.close()
+            raise TransportError(
+                f"cannot declare the {role}'s zenoh entities of session {session_name!r}: "
+                f"{_reason(e)}"
+            ) from e
+
+    def publish(self, payload: bytes) -> None:
+        """Send this station's state; a failure is counted in ``send_errors``, never raised."""
+        try:
+            self._pub.put(payload)
+        except zenoh.ZError:
+            self.send_errors += 1
+
+    def drain(self) -> list[bytes]:
+        """The peer's payloads received since the last call, oldest first (non-blocking)."""
+        out: list[bytes] = []
+        if self._closed:
+            return out
+        while (sample := self._sub.try_recv()) is not None:
+            out.append(sample.payload.to_bytes())
+        return out
+
+    def peer_token_alive(self) -> bool:
+        return self._watch.alive
+
+    def wait_for_peer(self, timeout_s: float) -> bool:
+        """Block (never inside a control loop) until the peer's token is seen, or the timeout."""
+        return self._watch.wait(timeout_s)
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._watch.undeclare()
+        self._token.undeclare()
+        self._sub.undeclare()
+        self._pub.undeclare()
+        self._session.close()
+
+    def __enter__(self) -> ZenohTransport:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,48 @@
+"""The student station's configuration: one dataclass per component, composed (SPEC §8)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from common.liveliness import LinkConfig
+from common.messages import MessageLimits
+from common.panda import PandaConfig
+from common.sim import SceneConfig
+from common.task_control import Gains, PostureConfig
+
+
+@dataclass(frozen=True)
+class SensingConfig:
+    """Contact force estimation from joint torques, with Gaussian sensor noise."""
+
+    force_noise_n: float = 0.4  # std per axis
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.force_noise_n <= 20.0:
+            raise ValueError(f"force_noise_n must be in [0, 20] N, got {self.force_noise_n}")
+
+
+@dataclass(frozen=True)
+class StudentConfig:
+    eta: float = 0.0  # fixed autonomy level until the autonomy law (P1 (18)-(21)) is used
+    start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table
+    teleop: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_t,s, D_t,s of P1 (8)
+    impedance: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_s, D_s of P1 (6)
+    hold: Gains = field(default_factory=lambda: Gains(1500.0, 90.0))  # safe state
+    sensing: SensingConfig = field(default_factory=SensingConfig)
+    panda: PandaConfig = field(default_factory=PandaConfig)
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(table=True))
+    posture: PostureConfig = field(default_factory=PostureConfig)
+    link: LinkConfig = field(default_factory=LinkConfig)
+    limits: MessageLimits = field(default_factory=MessageLimits)
+    trace_hz: float = 100.0  # decimated trace of the station's signals
+    metrics_settle_s: float = 2.0  # tracking errors count from this long after the teacher appears
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.eta <= 1.0:
+            raise ValueError(f"eta must be in [0, 1], got {self.eta}")
+        if not 1.0 <= self.trace_hz <= 1000.0:
+            raise ValueError(f"trace_hz must be in [1, 1000], got {self.trace_hz}")
+        if not self.metrics_settle_s >= 0.0:
+            raise ValueError(f"metrics_settle_s must be >= 0 s, got {self.metrics_settle_s}")

@@ -1,0 +1,57 @@
+"""Where the student's autonomous reference and its autonomy level come from (the seams).
+
+The online learner (P1 (9)-(17), (22)-(27)) and the autonomy law (P1 (18)-(21)) plug in here in
+their own issues. Until then :class:`HoldReference` and :class:`FixedAutonomy` stand in.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+
+class Reference(NamedTuple):
+    """The autonomous reference at one tick (base frame, SI)."""
+
+    x_ref: np.ndarray  # (3,) m
+    xd_ref: np.ndarray  # (3,) m/s
+    xdd_ref: np.ndarray  # (3,) m/s²
+    f_ref: np.ndarray  # (3,) N, force to apply on the environment
+    omega: float  # rad/s, base frequency Ω of the skill (0 if none)
+
+
+class ReferenceSource(Protocol):
+    def step(
+        self, x: np.ndarray, xd: np.ndarray, f_ext: np.ndarray, eta: float, dt: float
+    ) -> Reference: ...
+
+
+class AutonomySource(Protocol):
+    def step(self, f_d: np.ndarray, ref: Reference, x: np.ndarray, f_ext: np.ndarray,
+             dt: float) -> float: ...
+
+
+class HoldReference:
+    """A reference that holds the pose it first sees (or ``x_hold``), with no force."""
+
+    def __init__(self, x_hold: np.ndarray | None = None) -> None:
+        self._x = None if x_hold is None else np.array(x_hold, dtype=float)
+        self._zero = np.zeros(3)
+
+    def step(self, x, xd, f_ext, eta, dt) -> Reference:
+        if self._x is None:
+            self._x = np.array(x, dtype=float)
+        return Reference(self._x, self._zero, self._zero, self._zero, 0.0)
+
+
+class FixedAutonomy:
+    """η held at a configured value."""
+
+    def __init__(self, eta: float) -> None:
+        if not 0.0 <= eta <= 1.0:
+            raise ValueError(f"eta must be in [0, 1], got {eta}")
+        self.eta = float(eta)
+
+    def step(self, f_d, ref, x, f_ext, dt) -> float:
+        return self.eta

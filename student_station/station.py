@@ -1,0 +1,139 @@
+"""The student station: the student robot (SR) on its table, following the teacher and, as η
+rises, its own reference (P1 (3)-(8)); its contact force estimated from joint torques.
+
+Safe state: while the teacher is absent (never seen, or gone for longer than the link timeout),
+the SR holds the pose it had when the teacher was lost, compliantly and with no force
+feed-forward. When the teacher is back, the coupling ramps in again without any restart.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from common.messages import StudentState, TeacherState
+from common.robot import Robot
+from common.station_base import PeerLink, rms
+from common.trace import Trace
+from common.transport import Transport
+from student_station.config import StudentConfig
+from student_station.controller import blend, hold_force, impedance_force, teleop_force
+from student_station.reference import (
+    AutonomySource,
+    FixedAutonomy,
+    HoldReference,
+    ReferenceSource,
+)
+
+TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+class StudentStation:
+    role = "student"
+
+    def __init__(
+        self,
+        cfg: StudentConfig,
+        transport: Transport,
+        clock: Callable[[], float] | None = None,
+        reference: ReferenceSource | None = None,
+        autonomy: AutonomySource | None = None,
+        trace_capacity: int = 360_000,
+    ) -> None:
+        self.cfg = cfg
+        self.robot = Robot(cfg.panda, cfg.scene, cfg.posture, cfg.start_xyz)
+        self.dt = self.robot.dt
+        self.k = 0  # ticks and coasted steps so far
+        self.clock = clock if clock is not None else self.sim_time
+        self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
+        self.reference = reference if reference is not None else HoldReference()
+        self.autonomy = autonomy if autonomy is not None else FixedAutonomy(cfg.eta)
+        self.rng = np.random.default_rng(cfg.sensing.seed)
+        self.x_hold = self.robot.x.copy()
+        self.f_ext = np.zeros(3)
+        self.eta = float(cfg.eta)
+        self._ref = self.reference.step(self.robot.x, self.robot.xd, self.f_ext, self.eta, 0.0)
+        self._sq = np.zeros(2)  # teleoperation tracking: Σ xy error², Σ force error²
+        self._n_sq = 0
+        every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
+        self.trace = Trace(
+            {"t": 1, "t_clock": 1, "x": 3, "x_t": 3, "f_ext": 3, "f_h": 3, "present": 1,
+             "coupling": 1, "eta": 1},
+            every,
+            trace_capacity,
+        )
+
+    def sim_time(self) -> float:
+        return self.k * self.dt
+
+    # -- one control tick -------------------------------------------------------------------
+    def tick(self) -> None:
+        robot, link = self.robot, self.link
+        robot.sense()
+        self.f_ext = robot.contact_force() + self.rng.normal(0.0, self.cfg.sensing.force_noise_n, 3)
+        event = link.poll()
+        if event == "lost" or (event is None and not link.present and self.k == 0):
+            self.x_hold = robot.x.copy()
+        teacher = link.last if link.present else TEACHER_IDLE
+        x, xd = robot.x, robot.xd
+        ref = self.reference.step(x, xd, self.f_ext, self.eta, self.dt)
+        self._ref = ref
+        u_hold = hold_force(self.x_hold, x, xd, self.cfg.hold)
+        w = link.coupling()
+        if w > 0.0:
+            u_t = teleop_force(teacher.x, teacher.xd, teacher.f_h, x, xd, self.cfg.teleop)
+            self.eta = self.autonomy.step(teacher.f_h, ref, x, self.f_ext, self.dt)
+            u_ufic = impedance_force(
+                ref.x_ref, ref.xd_ref, ref.xdd_ref, ref.f_ref, x, xd,
+                robot.dyn.Lambda, np.zeros(3), self.cfg.impedance,
+            )
+            u = w * blend(self.eta, u_ufic, u_t) + (1.0 - w) * u_hold
+            if self.clock() - link.coupled_since >= self.cfg.metrics_settle_s:
+                self._accumulate(teacher)
+        else:
+            u = u_hold
+        robot.command(u)
+        link.publish(self._message)
+        if self.trace.due():
+            self.trace.record(
+                t=self.sim_time(), t_clock=self.clock(), x=x, x_t=teacher.x, f_ext=self.f_ext,
+                f_h=teacher.f_h, present=float(link.present), coupling=w, eta=self.eta,
+            )
+        robot.step()
+        self.k += 1
+
+    def coast(self, n: int) -> None:
+        self.robot.coast(n)
+        self.k += n
+
+    def _message(self, seq: int, t: float) -> StudentState:
+        r = self.robot
+        return StudentState(
+            seq, t, r.x, r.xd, self.f_ext, self.eta, self._ref.x_ref, self._ref.f_ref,
+            self._ref.omega,
+        )
+
+    def _accumulate(self, teacher: TeacherState) -> None:
+        e_xy = self.robot.x[:2] - teacher.x[:2]
+        e_f = self.f_ext[2] - teacher.f_h[2]
+        self._sq[0] += e_xy @ e_xy
+        self._sq[1] += e_f * e_f
+        self._n_sq += 1
+
+    # -- reporting ------------------------------------------------------------------------
+    def report(self) -> dict:
+        """This station's figures: network (SPEC §6) and teleoperation tracking."""
+        return {
+            "role": self.role,
+            "sim_s": self.sim_time(),
+            "network": self.link.stats(),
+            "teleop": {
+                "xy_rmse_m": rms(self._sq[0], self._n_sq),
+                "force_rmse_n": rms(self._sq[1], self._n_sq),
+                "samples": self._n_sq,
+            },
+        }
+
+    def close(self) -> None:
+        self.link.transport.close()

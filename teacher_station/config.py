@@ -1,0 +1,35 @@
+"""The teacher station's configuration: one dataclass per component, composed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from common.liveliness import LinkConfig
+from common.messages import MessageLimits
+from common.panda import PandaConfig
+from common.sim import SceneConfig
+from common.task_control import Gains, PostureConfig
+from teacher_station.operator import OperatorConfig
+
+
+@dataclass(frozen=True)
+class TeacherConfig:
+    start_z_m: float = 0.22  # handle height at start; x-y start at the scenario's centre
+    pd_plus: Gains = field(default_factory=lambda: Gains(1500.0, 80.0))  # K_t, D_t of P1 (2)
+    render_gain: float = 1.0  # scale of the rendered remote contact force
+    hold: Gains = field(default_factory=lambda: Gains(300.0, 40.0))  # handle safe state
+    operator: OperatorConfig = field(default_factory=OperatorConfig)
+    panda: PandaConfig = field(default_factory=PandaConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)  # free space, no table
+    posture: PostureConfig = field(default_factory=PostureConfig)
+    link: LinkConfig = field(default_factory=LinkConfig)
+    limits: MessageLimits = field(default_factory=MessageLimits)
+    trace_hz: float = 100.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.render_gain <= 2.0:
+            raise ValueError(f"render_gain must be in [0, 2], got {self.render_gain}")
+        if not 0.0 < self.start_z_m < 1.0:
+            raise ValueError(f"start_z_m must be in (0, 1) m, got {self.start_z_m}")
+        if not 1.0 <= self.trace_hz <= 1000.0:
+            raise ValueError(f"trace_hz must be in [1, 1000], got {self.trace_hz}")

@@ -1,0 +1,119 @@
+"""The teacher station: the teacher robot (TR) held by the scripted operator, rendering the
+student's contact force and, as η rises, the PD+ pull towards the student (P1 (1)-(2)).
+
+The scenario clock starts when the student first appears. While the student is absent the TR
+renders nothing and softly holds the pose where the link was lost; when it is back, rendering
+ramps in again without any restart.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from common.messages import StudentState, TeacherState
+from common.robot import Robot
+from common.scenario import Scenario
+from common.station_base import PeerLink
+from common.trace import Trace
+from common.transport import Transport
+from teacher_station.config import TeacherConfig
+from teacher_station.controller import hold_force, teacher_force
+from teacher_station.operator import ScriptedOperator
+
+STUDENT_IDLE = StudentState(
+    0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3), 0.0, np.zeros(3), np.zeros(3), 0.0
+)
+
+
+class TeacherStation:
+    role = "teacher"
+
+    def __init__(
+        self,
+        cfg: TeacherConfig,
+        scenario: Scenario,
+        transport: Transport,
+        clock: Callable[[], float] | None = None,
+        trace_capacity: int = 360_000,
+    ) -> None:
+        self.cfg = cfg
+        self.scenario = scenario
+        start = (scenario.center[0], scenario.center[1], cfg.start_z_m)
+        self.robot = Robot(cfg.panda, cfg.scene, cfg.posture, start)
+        self.dt = self.robot.dt
+        self.k = 0
+        self.clock = clock if clock is not None else self.sim_time
+        self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
+        self.operator = ScriptedOperator(scenario, cfg.operator)
+        self.scenario_t0: float | None = None  # sim time the scenario started (student seen)
+        self.x_hold = self.robot.x.copy()
+        self.f_h = np.zeros(3)
+        every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
+        self.trace = Trace(
+            {"t": 1, "t_clock": 1, "x": 3, "x_s": 3, "f_h": 3, "f_ext_s": 3, "f_render": 3,
+             "present": 1, "eta": 1, "skill": 1},
+            every,
+            trace_capacity,
+        )
+
+    def sim_time(self) -> float:
+        return self.k * self.dt
+
+    def scenario_time(self) -> float | None:
+        return None if self.scenario_t0 is None else self.sim_time() - self.scenario_t0
+
+    def tick(self) -> None:
+        robot, link = self.robot, self.link
+        robot.sense()
+        event = link.poll()
+        if event == "present" and self.scenario_t0 is None:
+            self.scenario_t0 = self.sim_time()
+        if event == "lost":
+            self.x_hold = robot.x.copy()
+        x, xd = robot.x, robot.xd
+        t_scn = self.scenario_time()
+        op = self.operator.step(t_scn if t_scn is not None else -1.0, x, xd)
+        self.f_h = op.f_h
+        student = link.last if link.present else STUDENT_IDLE
+        w = link.coupling()
+        u_hold = hold_force(self.x_hold, x, xd, self.cfg.hold)
+        if w > 0.0:
+            u_remote = teacher_force(
+                student.eta, student.x, student.xd, student.f_ext, x, xd,
+                self.cfg.pd_plus, self.cfg.render_gain,
+            )
+            u = w * u_remote + (1.0 - w) * u_hold
+        else:
+            u_remote = np.zeros(3)
+            u = u_hold
+        robot.command(u)
+        robot.apply_tool_force(op.f_h)
+        link.publish(self._message)
+        if self.trace.due():
+            self.trace.record(
+                t=self.sim_time(), t_clock=self.clock(), x=x, x_s=student.x, f_h=op.f_h,
+                f_ext_s=student.f_ext, f_render=w * u_remote, present=float(link.present),
+                eta=student.eta, skill=float(op.skill),
+            )
+        robot.step()
+        self.k += 1
+
+    def coast(self, n: int) -> None:
+        self.robot.coast(n)
+        self.k += n
+
+    def _message(self, seq: int, t: float) -> TeacherState:
+        return TeacherState(seq, t, self.robot.x, self.robot.xd, self.f_h)
+
+    def report(self) -> dict:
+        return {
+            "role": self.role,
+            "sim_s": self.sim_time(),
+            "scenario_t0_s": self.scenario_t0,
+            "network": self.link.stats(),
+        }
+
+    def close(self) -> None:
+        self.link.transport.close()
