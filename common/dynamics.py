@@ -20,6 +20,9 @@ from common.panda import (
 )
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# numpy's inverse kernel without its per-call checks (1.5 µs instead of 5 µs on 6×6); the
+# matrices inverted here are task inertias, symmetric positive definite away from singularities.
+_inv = np.linalg._umath_linalg.inv
 
 
 def build_pinocchio_model(cfg: PandaConfig) -> pin.Model:
@@ -49,7 +52,8 @@ class PandaDynamics:
     ``J`` tool Jacobian (6, 7) in the world-aligned tool frame (linear rows first), ``M`` joint
     inertia (7, 7), ``Minv``, ``g`` gravity torque (7,), ``nle`` gravity + Coriolis/centrifugal
     torque (7,), ``Lambda`` translational task inertia (J M⁻¹ Jᵀ)⁻¹ (3, 3), ``Lambda6`` the same for
-    the full 6-D task, ``dJdq`` classical tool acceleration at zero joint acceleration (6,).
+    the full 6-D task, ``Jbar_T`` = Λ₆ J M⁻¹ (6, 7) for the null-space projector, ``dJdq``
+    classical tool acceleration at zero joint acceleration (6,).
     """
 
     def __init__(self, cfg: PandaConfig) -> None:
@@ -69,6 +73,7 @@ class PandaDynamics:
         self.nle = np.zeros(7)
         self.Lambda = np.zeros((3, 3))
         self.Lambda6 = np.zeros((6, 6))
+        self.Jbar_T = np.zeros((6, 7))
         self.dJdq = np.zeros(6)
         self._lower = np.tril_indices(7, -1)
 
@@ -92,8 +97,10 @@ class PandaDynamics:
         self.nle[:] = data.nle
         self.g[:] = data.g
         JMinv = self.J @ self.Minv
-        self.Lambda6[:] = np.linalg.inv(JMinv @ self.J.T)
-        self.Lambda[:] = np.linalg.inv(JMinv[:3] @ self.J[:3].T)
+        Lambda6_inv = JMinv @ self.J.T
+        self.Lambda6[:] = _inv(Lambda6_inv, signature="d->d")
+        self.Lambda[:] = _inv(Lambda6_inv[:3, :3], signature="d->d")
+        self.Jbar_T[:] = self.Lambda6 @ JMinv  # transpose of the dynamically consistent inverse
         return self
 
     def tool_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -106,7 +106,9 @@ def build_model(panda: PandaConfig, scene: SceneConfig) -> mujoco.MjModel:
     pad = flange.add_body()
     pad.name = "sponge"
     pad.pos = [0.0, 0.0, panda.tool_offset_m - SPONGE_HALF_SIZE_M[2]]
+    pad.explicitinertial = True
     pad.mass = panda.sponge_mass_kg
+    pad.ipos = [0.0, 0.0, 0.0]
     pad.inertia = [1e-5, 1e-5, 1e-5]
     slide = pad.add_joint()
     slide.name = "sponge"
@@ -198,11 +200,13 @@ class PandaSim:
         """Regularised Coulomb friction of the sponge on the table, f_t = −μ N v_t/√(v_t² + ε²),
         from the normal forces of the last step. (MuJoCo's own friction cone makes a light,
         sprung pad chatter in and out of contact while it slides.)"""
-        self._qfrc_friction[:] = 0.0
         d = self.data
         if d.ncon == 0 or self.scene.friction == 0.0:
-            self._f_friction[:] = 0.0
+            if self._f_friction.any():
+                self._f_friction[:] = 0.0
+                self._qfrc_friction[:] = 0.0
             return
+        self._qfrc_friction[:] = 0.0
         con = d.contact[: d.ncon]
         mine = (self.model.geom_bodyid[con.geom1] == self._pad_body) | (
             self.model.geom_bodyid[con.geom2] == self._pad_body

@@ -6,6 +6,7 @@ runner): :meth:`tick` once per period, :meth:`coast` through skipped periods.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -85,3 +86,41 @@ class PeerLink:
 
 def rms(sum_sq: float, n: int) -> float | None:
     return float(np.sqrt(sum_sq / n)) if n else None
+
+
+class Divergence:
+    """Running check of SPEC §6 ``diverged``: |x − centre| > 0.5 m, |f| > 200 N, non-finite."""
+
+    MAX_DEVIATION_M = 0.5
+    MAX_FORCE_N = 200.0
+
+    def __init__(self, centre: np.ndarray) -> None:
+        self.centre = np.array(centre, dtype=float)
+        self.max_deviation_m = 0.0
+        self.max_force_n = 0.0
+        self.finite = True
+
+    def check(self, x: np.ndarray, f: np.ndarray) -> None:
+        e = x - self.centre
+        dev = math.sqrt(e @ e)
+        force = math.sqrt(f @ f)
+        if not (math.isfinite(dev) and math.isfinite(force)):
+            self.finite = False
+            return
+        self.max_deviation_m = max(self.max_deviation_m, dev)
+        self.max_force_n = max(self.max_force_n, force)
+
+    @property
+    def diverged(self) -> bool:
+        return (
+            not self.finite
+            or self.max_deviation_m > self.MAX_DEVIATION_M
+            or self.max_force_n > self.MAX_FORCE_N  # |f| as the Euclidean norm
+        )
+
+    def summary(self) -> dict:
+        return {
+            "diverged": self.diverged,
+            "max_deviation_m": self.max_deviation_m,
+            "max_force_n": self.max_force_n,
+        }

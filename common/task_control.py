@@ -9,6 +9,7 @@ real Panda's torque limits and brakes joints approaching their velocity limits.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -61,38 +62,39 @@ class Torque(NamedTuple):
 
 
 def rotation_error(R: np.ndarray, R_des: np.ndarray) -> np.ndarray:
-    """Axis-angle vector (world frame) rotating ``R`` onto ``R_des`` (small-angle exact enough)."""
+    """Axis-angle vector (world frame) rotating ``R`` onto ``R_des``."""
     E = R_des @ R.T
     v = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-    s = np.linalg.norm(v)
-    c = 0.5 * (np.trace(E) - 1.0)
+    s = math.sqrt(v @ v)
     if s < 1e-12:
         return v
-    return v * (np.arctan2(s, c) / s)
+    c = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)
+    return v * (math.atan2(s, c) / s)
 
 
 def task_torque(dyn, f_task: np.ndarray, q_nominal: np.ndarray, cfg: PostureConfig) -> Torque:
     """Joint torque realising the task force ``f_task`` (3,) at the tool for dynamics ``dyn``.
 
-    ``dyn`` is a refreshed :class:`common.dynamics.PandaDynamics` (any object with ``J``, ``Minv``,
-    ``Lambda6``, ``R``, ``nle``, ``q``, ``dq``).
+    ``dyn`` is a refreshed :class:`common.dynamics.PandaDynamics` (any object with ``J``,
+    ``Jbar_T``, ``R``, ``nle``, ``q``, ``dq``).
     """
     J, dq = dyn.J, dyn.dq
-    omega = J[3:] @ dq
-    m_rot = cfg.k_rot_nm_rad * rotation_error(dyn.R, R_TOOL_DOWN) - cfg.d_rot_nm_s_rad * omega
-    wrench = np.concatenate((f_task, m_rot))
+    wrench = np.empty(6)
+    wrench[:3] = f_task
+    wrench[3:] = cfg.k_rot_nm_rad * rotation_error(dyn.R, R_TOOL_DOWN) - cfg.d_rot_nm_s_rad * (
+        J[3:] @ dq
+    )
     tau_null = cfg.k_null_nm_rad * (q_nominal - dyn.q) - cfg.d_null_nm_s_rad * dq
-    # Dynamically consistent null space of the 6-D tool task: N = I - Jᵀ (Λ J M⁻¹).
-    Jbar_T = dyn.Lambda6 @ (J @ dyn.Minv)
-    tau = J.T @ (wrench - Jbar_T @ tau_null) + tau_null + dyn.nle
+    # Dynamically consistent null space of the 6-D tool task: Nᵀ = I − Jᵀ (Λ J M⁻¹).
+    tau = J.T @ (wrench - dyn.Jbar_T @ tau_null) + tau_null + dyn.nle
     return limit_torque(tau, dq, cfg)
 
 
 def limit_torque(tau: np.ndarray, dq: np.ndarray, cfg: PostureConfig) -> Torque:
     """Brake joints near their velocity limit, then clamp to the torque limits."""
     over = np.abs(dq) - cfg.dq_brake_fraction * DQ_MAX_RAD_S
-    braking = over > 0.0
-    if braking.any():
-        tau = tau - np.where(braking, cfg.d_brake_nm_s_rad * np.sign(dq) * over, 0.0)
-    clipped = np.clip(tau, -TAU_MAX_NM, TAU_MAX_NM)
-    return Torque(clipped, bool(braking.any() or np.any(clipped != tau)))
+    braking = bool(over.max() > 0.0)
+    if braking:
+        tau = tau - cfg.d_brake_nm_s_rad * np.sign(dq) * np.maximum(over, 0.0)
+    clipped = np.minimum(np.maximum(tau, -TAU_MAX_NM), TAU_MAX_NM)
+    return Torque(clipped, braking or not np.array_equal(clipped, tau))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import re
 import threading
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from typing import Any
@@ -230,6 +231,10 @@ class ZenohTransport:
             self._sub = self._session.declare_subscriber(
                 state_key(session_name, self.peer), zenoh.handlers.RingChannel(cfg.rx_queue)
             )
+            self._heard = threading.Event()  # set while a subscriber matches our publisher
+            self._matching = self._pub.declare_matching_listener(self._on_matching)
+            if self._pub.matching_status.matching:
+                self._heard.set()
             self._token = declare_token(self._session, alive_key(session_name, role))
             self._watch = PeerWatch(self._session, alive_key(session_name, self.peer))
         except zenoh.ZError as e:
@@ -238,6 +243,12 @@ class ZenohTransport:
                 f"cannot declare the {role}'s zenoh entities of session {session_name!r}: "
                 f"{_reason(e)}"
             ) from e
+
+    def _on_matching(self, status: zenoh.MatchingStatus) -> None:
+        if status.matching:
+            self._heard.set()
+        else:
+            self._heard.clear()
 
     def publish(self, payload: bytes) -> None:
         """Send this station's state; a failure is counted in ``send_errors``, never raised."""
@@ -259,8 +270,12 @@ class ZenohTransport:
         return self._watch.alive
 
     def wait_for_peer(self, timeout_s: float) -> bool:
-        """Block (never inside a control loop) until the peer's token is seen, or the timeout."""
-        return self._watch.wait(timeout_s)
+        """Block (never in a control loop) until the peer's token is seen and a subscriber of
+        ours is matched (only then is a first publish not lost), or until the timeout."""
+        deadline = time.monotonic() + timeout_s
+        return self._watch.wait(timeout_s) and self._heard.wait(
+            max(0.0, deadline - time.monotonic())
+        )
 
     def close(self) -> None:
         """Undeclare everything and close the session (idempotent)."""
@@ -268,6 +283,7 @@ class ZenohTransport:
             return
         self._closed = True
         self._watch.undeclare()
+        self._matching.undeclare()
         self._token.undeclare()
         self._sub.undeclare()
         self._pub.undeclare()

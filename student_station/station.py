@@ -14,7 +14,7 @@ import numpy as np
 
 from common.messages import StudentState, TeacherState
 from common.robot import Robot
-from common.station_base import PeerLink, rms
+from common.station_base import Divergence, PeerLink, rms
 from common.trace import Trace
 from common.transport import Transport
 from student_station.config import StudentConfig
@@ -51,6 +51,7 @@ class StudentStation:
         self.autonomy = autonomy if autonomy is not None else FixedAutonomy(cfg.eta)
         self.rng = np.random.default_rng(cfg.sensing.seed)
         self.x_hold = self.robot.x.copy()
+        self.divergence = Divergence(np.array(cfg.start_xyz))
         self.f_ext = np.zeros(3)
         self.eta = float(cfg.eta)
         self._ref = self.reference.step(self.robot.x, self.robot.xd, self.f_ext, self.eta, 0.0)
@@ -94,6 +95,7 @@ class StudentStation:
         else:
             u = u_hold
         robot.command(u)
+        self.divergence.check(x, self.f_ext)
         link.publish(self._message)
         if self.trace.due():
             self.trace.record(
@@ -128,6 +130,7 @@ class StudentStation:
             "role": self.role,
             "sim_s": self.sim_time(),
             "network": self.link.stats(),
+            "bounds": self.divergence.summary(),
             "teleop": {
                 "xy_rmse_m": rms(self._sq[0], self._n_sq),
                 "force_rmse_n": rms(self._sq[1], self._n_sq),

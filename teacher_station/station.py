@@ -15,7 +15,7 @@ import numpy as np
 from common.messages import StudentState, TeacherState
 from common.robot import Robot
 from common.scenario import Scenario
-from common.station_base import PeerLink
+from common.station_base import Divergence, PeerLink
 from common.trace import Trace
 from common.transport import Transport
 from teacher_station.config import TeacherConfig
@@ -49,6 +49,7 @@ class TeacherStation:
         self.operator = ScriptedOperator(scenario, cfg.operator)
         self.scenario_t0: float | None = None  # sim time the scenario started (student seen)
         self.x_hold = self.robot.x.copy()
+        self.divergence = Divergence(np.array(start))
         self.f_h = np.zeros(3)
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
@@ -90,6 +91,7 @@ class TeacherStation:
             u = u_hold
         robot.command(u)
         robot.apply_tool_force(op.f_h)
+        self.divergence.check(x, op.f_h)
         link.publish(self._message)
         if self.trace.due():
             self.trace.record(
@@ -113,6 +115,7 @@ class TeacherStation:
             "sim_s": self.sim_time(),
             "scenario_t0_s": self.scenario_t0,
             "network": self.link.stats(),
+            "bounds": self.divergence.summary(),
         }
 
     def close(self) -> None:

@@ -1,0 +1,3 @@
+from teleteach.cli import app
+
+app(prog_name="teleteach")

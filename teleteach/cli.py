@@ -1,0 +1,187 @@
+"""The ``teleteach`` command line (SPEC §1): stations, the demo, the benchmarks."""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from common.config import load_config, load_toml
+from common.errors import ConfigError, TeleteachError
+from common.loop import LoopConfig
+from common.scenario import default_scenario_path, load_scenario
+from student_station.config import StudentConfig
+from teacher_station.config import TeacherConfig
+
+app = typer.Typer(
+    help="Tele-teaching of periodic tactile skills between two simulated Franka Pandas.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(stderr=True)
+
+SessionOpt = Annotated[str, typer.Option(help="Session name: namespaces the Zenoh keys.")]
+ConfigOpt = Annotated[
+    Path | None, typer.Option(help="TOML file with [student], [teacher], [loop], [zenoh] tables.")
+]
+ConnectOpt = Annotated[
+    list[str] | None, typer.Option(help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447.")
+]
+ListenOpt = Annotated[
+    list[str] | None, typer.Option(help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447.")
+]
+DurationOpt = Annotated[
+    float | None,
+    typer.Option(help="Seconds of teleoperation, counted from when the peer appears."),
+]
+OutOpt = Annotated[Path | None, typer.Option(help="Folder for <role>.json and <role>_trace.npz.")]
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="Override a config field, e.g. --set teleop.k_n_m=1500."),
+]
+WaitOpt = Annotated[float, typer.Option(help="Give up if the peer has not appeared by then (s).")]
+ScenarioOpt = Annotated[
+    Path | None, typer.Option(help="Scenario TOML (default: the paper's five skills).")
+]
+
+
+def _fail(exc: Exception) -> typer.Exit:
+    console.print(f"[bold red]error:[/] {exc}")
+    return typer.Exit(code=2)
+
+
+def _zenoh_config(config: Path | None, listen, connect):
+    from common.zenoh_link import ZenohConfig
+
+    data = dict(load_toml(config).get("zenoh", {})) if config else {}
+    if listen:
+        data["listen"] = list(listen)
+    if connect:
+        data["connect"] = list(connect)
+    try:
+        return ZenohConfig.from_dict(data)
+    except ValueError as exc:
+        raise ConfigError(f"{config or 'command line'}: {exc}") from None
+
+
+def _loop_config(config: Path | None) -> LoopConfig:
+    return load_config(LoopConfig, config, "loop")
+
+
+def _run_station(role: str, build, session, config, connect, listen, duration, out, wait_peer):
+    from common.zenoh_link import ZenohTransport
+    from teleteach.runtime import RunLimits, StopFlag, run_realtime, write_station_outputs
+
+    logging.basicConfig(level=logging.WARNING, format=f"{role}: %(message)s")
+    stop = StopFlag()
+    stop.install()
+    zcfg = _zenoh_config(config, listen, connect)
+    loop_cfg = _loop_config(config)
+    transport = ZenohTransport(role, session, zcfg)
+    try:
+        station, default_duration = build(transport)
+        limits = RunLimits(duration if duration is not None else default_duration, wait_peer)
+        summary = run_realtime(station, loop_cfg, limits, stop)
+        if out is not None:
+            path = write_station_outputs(station, summary, out)
+            console.print(f"{role}: wrote {path}")
+    finally:
+        transport.close()
+    if not summary["peer_seen"]:
+        raise TeleteachError(f"{role}: stopped before any peer appeared")
+
+
+@app.command()
+def student(
+    session: SessionOpt = "teleteach",
+    config: ConfigOpt = None,
+    connect: ConnectOpt = None,
+    listen: ListenOpt = None,
+    duration: DurationOpt = None,
+    out: OutOpt = None,
+    set_: SetOpt = None,
+    wait_peer: WaitOpt = 60.0,
+) -> None:
+    """Run the student station (the robot on the table) in real time over Zenoh."""
+    from student_station.station import StudentStation
+
+    try:
+        cfg = load_config(StudentConfig, config, "student", set_ or ())
+
+        def build(transport):
+            return StudentStation(cfg, transport, clock=time.time), 3600.0
+
+        _run_station("student", build, session, config, connect, listen, duration, out, wait_peer)
+    except TeleteachError as exc:
+        raise _fail(exc) from None
+
+
+@app.command()
+def teacher(
+    session: SessionOpt = "teleteach",
+    config: ConfigOpt = None,
+    connect: ConnectOpt = None,
+    listen: ListenOpt = None,
+    duration: DurationOpt = None,
+    scenario: ScenarioOpt = None,
+    out: OutOpt = None,
+    set_: SetOpt = None,
+    wait_peer: WaitOpt = 60.0,
+) -> None:
+    """Run the teacher station (the scripted operator on the teacher robot) in real time."""
+    from teacher_station.station import TeacherStation
+
+    try:
+        cfg = load_config(TeacherConfig, config, "teacher", set_ or ())
+        scn = load_scenario(scenario or default_scenario_path())
+
+        def build(transport):
+            return TeacherStation(cfg, scn, transport, clock=time.time), scn.duration_s
+
+        _run_station("teacher", build, session, config, connect, listen, duration, out, wait_peer)
+    except TeleteachError as exc:
+        raise _fail(exc) from None
+
+
+@app.command()
+def demo(
+    scenario: ScenarioOpt = None,
+    session: Annotated[str | None, typer.Option(help="Session name (default: a fresh one).")] = None,
+    listen: Annotated[
+        str | None,
+        typer.Option(help="Endpoint the student listens on and the teacher connects to "
+                     "(default: tcp/127.0.0.1:<free port>)."),
+    ] = None,
+    duration: DurationOpt = None,
+    out: Annotated[Path | None, typer.Option(help="Folder for results.json.")] = None,
+    config: ConfigOpt = None,
+) -> None:
+    """Run both stations as two processes over Zenoh on loopback and summarise the run."""
+    from teleteach.demo import print_summary, run_demo
+
+    try:
+        scn_path = scenario or default_scenario_path()
+        scn = load_scenario(scn_path)
+        session = session or f"demo-{uuid.uuid4().hex[:8]}"
+        out = out or Path("runs") / time.strftime(f"demo-%Y%m%d-%H%M%S-{session[-4:]}")
+        results = run_demo(scn_path, scn, session, listen, duration, out, config, console)
+    except TeleteachError as exc:
+        raise _fail(exc) from None
+    print_summary(results, Console())
+    Console().print(f"results: {out / 'results.json'}")
+
+
+def main() -> None:  # pragma: no cover - console entry point
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(app())
+

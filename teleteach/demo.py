@@ -1,0 +1,114 @@
+"""``teleteach demo``: both stations as two processes over Zenoh on loopback (SPEC §1)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from common.errors import StationError
+from common.netutil import free_tcp_port, loopback_endpoint
+from common.results import build_results
+from common.scenario import Scenario
+
+_POLL_S = 0.2
+
+
+def station_command(role: str, session: str, endpoint: str, duration: float, out: Path,
+                    scenario: Path | None = None, config: Path | None = None) -> list[str]:
+    flag = "--listen" if role == "student" else "--connect"
+    cmd = [sys.executable, "-m", "teleteach", role, "--session", session, flag, endpoint,
+           "--duration", f"{duration}", "--out", str(out)]
+    if scenario is not None:
+        cmd += ["--scenario", str(scenario)]
+    if config is not None:
+        cmd += ["--config", str(config)]
+    return cmd
+
+
+def _tail(path: Path, lines: int = 8) -> str:
+    text = path.read_text(errors="replace").strip().splitlines() if path.exists() else []
+    return "\n".join(text[-lines:]) or "(no output)"
+
+
+def run_demo(scenario_path: Path, scenario: Scenario, session: str, listen: str | None,
+             duration: float | None, out: Path, config: Path | None, console: Console) -> dict:
+    """Start both stations, wait for both, merge their reports into ``out/results.json``."""
+    out.mkdir(parents=True, exist_ok=True)
+    endpoint = listen or loopback_endpoint(free_tcp_port())
+    duration = scenario.duration_s if duration is None else duration
+    procs: dict[str, subprocess.Popen] = {}
+    logs = {role: out / f"{role}.log" for role in ("student", "teacher")}
+    t0 = time.monotonic()
+    console.print(f"demo: session {session}, student listens on {endpoint}, {duration:g} s")
+    try:
+        for role in ("student", "teacher"):
+            cmd = station_command(role, session, endpoint, duration, out,
+                                  scenario_path if role == "teacher" else None, config)
+            with logs[role].open("w") as log:
+                procs[role] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+        _wait(procs, logs, console)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.terminate()
+        for p in procs.values():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    wall = time.monotonic() - t0
+    reports = {r: json.loads((out / f"{r}.json").read_text()) for r in ("teacher", "student")}
+    results = build_results(scenario, "zenoh", 0, reports["teacher"], reports["student"], wall)
+    (out / "results.json").write_text(json.dumps(results, indent=2))
+    return results
+
+
+def _wait(procs: dict[str, subprocess.Popen], logs: dict[str, Path], console: Console) -> None:
+    """Until both exit; a station that fails stops the other and raises with its reason."""
+    pending = dict(procs)
+    while pending:
+        for role, proc in list(pending.items()):
+            code = proc.poll()
+            if code is None:
+                continue
+            del pending[role]
+            if code != 0:
+                for other in pending.values():
+                    other.terminate()
+                raise StationError(
+                    f"the {role} station exited with code {code}:\n{_tail(logs[role])}"
+                )
+        time.sleep(_POLL_S)
+
+
+def print_summary(results: dict, console: Console) -> None:
+    net, loop, tele = results["network"], results["loop"], results["teleop"]
+    table = Table(title=f"teleteach {results['scenario']} over {results['transport']}")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+
+    def fmt(v, unit="", scale=1.0, digits=2):
+        return "—" if v is None else f"{v * scale:.{digits}f}{unit}"
+
+    table.add_row("SR–TR x-y tracking RMSE", fmt(tele["xy_rmse_m"], " mm", 1e3))
+    table.add_row("SR force vs operator RMSE", fmt(tele["force_rmse_n"], " N"))
+    table.add_row("messages sent / received", f"{net['sent']} / {net['received']}")
+    table.add_row("lost / rejected / dup / late",
+                  f"{net['lost']} / {net['rejected']} / {net['duplicates']} / {net['late']}")
+    table.add_row("one-way delay mean / p99", f"{fmt(net['mean_delay_ms'], ' ms')} / "
+                  f"{fmt(net['p99_delay_ms'], ' ms')}")
+    for role in ("teacher", "student"):
+        st = loop[role]
+        table.add_row(f"{role} ticks / on time / skipped",
+                      f"{st['ticks']} / {100 * st['on_time_fraction']:.1f}% / {st['skipped']}")
+        table.add_row(f"{role} tick p99 / max lag",
+                      f"{st['p99_tick_ms']:.3f} ms / {st['max_lag_ms']:.1f} ms")
+    table.add_row("diverged", str(results["passivity"]["diverged"]))
+    table.add_row("wall / simulated", f"{results['wall_s']:.1f} s / {results['sim_s']:.1f} s")
+    console.print(table)

@@ -1,0 +1,144 @@
+"""Running stations: in real time (one per process, over Zenoh) or in lockstep (one process).
+
+This is where stations meet the transport, the loop and the files: the stations themselves
+know none of them.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import signal
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from common.errors import StationError
+from common.lockstep import run_lockstep
+from common.loop import LoopConfig, LoopStats, RateLoop
+from common.scenario import Scenario
+from common.transport import InprocBus
+from student_station.config import StudentConfig
+from student_station.station import StudentStation
+from teacher_station.config import TeacherConfig
+from teacher_station.station import TeacherStation
+
+Station = StudentStation | TeacherStation
+
+
+@dataclass(frozen=True)
+class RunLimits:
+    duration_s: float  # teleoperation time, counted from when the peer first appears
+    wait_peer_s: float = 60.0  # give up if the peer has not appeared by then
+
+    def __post_init__(self) -> None:
+        if not self.duration_s > 0.0:
+            raise ValueError(f"duration must be > 0 s, got {self.duration_s}")
+        if not self.wait_peer_s > 0.0:
+            raise ValueError(f"wait_peer_s must be > 0 s, got {self.wait_peer_s}")
+
+
+class StopFlag:
+    """Set by SIGTERM/SIGINT so a station finishes its tick, writes its files and exits."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+
+    def install(self) -> None:
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda *_: self._event.set())
+
+    def __bool__(self) -> bool:
+        return self._event.is_set()
+
+
+def run_realtime(
+    station: Station, loop_cfg: LoopConfig, limits: RunLimits, stop: StopFlag | None = None
+) -> dict:
+    """Pace ``station`` in real time until ``limits.duration_s`` after its peer first appeared.
+
+    The robot is controlled from the first tick (it holds its pose until the peer is there).
+    Returns the loop figures of the measured part of the run.
+    """
+    loop = RateLoop(loop_cfg)
+    loop.start()
+    state = {"t_start": None}
+
+    def should_stop() -> bool:
+        if stop:
+            return True
+        if state["t_start"] is None:
+            if station.link.present:
+                state["t_start"] = loop.sim_time_s
+                loop.restart_stats()
+            elif loop.sim_time_s > limits.wait_peer_s:
+                raise StationError(
+                    f"{station.role}: no {'student' if station.role == 'teacher' else 'teacher'}"
+                    f" appeared within {limits.wait_peer_s:g} s (check --connect/--listen and"
+                    " --session)"
+                )
+            return False
+        return loop.sim_time_s - state["t_start"] >= limits.duration_s
+
+    # The tick allocates only small, acyclic temporaries that reference counting frees: the cycle
+    # collector's pauses would only add jitter, so it is off while the loop runs.
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        stats = loop.run(station, should_stop)
+    finally:
+        gc.enable()
+        gc.unfreeze()
+    summary = stats.summary()
+    summary["peer_seen"] = state["t_start"] is not None
+    return summary
+
+
+def write_station_outputs(station: Station, loop_summary: dict, out_dir: Path) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report = station.report()
+    report["loop"] = loop_summary
+    path = out_dir / f"{station.role}.json"
+    path.write_text(json.dumps(report, indent=2, default=_json_default))
+    station.trace.save(out_dir / f"{station.role}_trace.npz")
+    return path
+
+
+def _json_default(value):
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+@dataclass
+class InprocRun:
+    teacher: TeacherStation
+    student: StudentStation
+    teacher_loop: dict
+    student_loop: dict
+    wall_s: float
+
+
+def run_inproc(
+    scenario: Scenario,
+    teacher_cfg: TeacherConfig,
+    student_cfg: StudentConfig,
+    duration_s: float,
+    on_tick=None,
+) -> InprocRun:
+    """Both stations in lockstep over the in-memory bus, on simulated time."""
+    bus = InprocBus()
+    teacher = TeacherStation(teacher_cfg, scenario, bus.end("teacher"))
+    student = StudentStation(student_cfg, bus.end("student"))
+    if abs(teacher.dt - student.dt) > 1e-12:
+        raise StationError(f"stations step at different rates: {teacher.dt} vs {student.dt} s")
+    n = int(round(duration_s / student.dt))
+    stats = [LoopStats(1.0 / teacher.dt), LoopStats(1.0 / student.dt)]
+    t0 = time.perf_counter()
+    run_lockstep([teacher, student], bus.flush, n, stats, on_tick)
+    wall = time.perf_counter() - t0
+    for st in stats:
+        st.wall_s = wall
+    return InprocRun(teacher, student, stats[0].summary(), stats[1].summary(), wall)
