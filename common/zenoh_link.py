@@ -37,6 +37,8 @@ _RUST_LOCATION = re.compile(r" at /\S+?\.rs:\d+\.?")
 class ZenohConfig:
     """How this process joins the Zenoh network (the ``[zenoh]`` table of a station config).
 
+    ``max_block_us`` bounds how long ``publish`` waits for a free transmit batch (a stalled
+    sender thread) before zenoh drops the message (congestion control DROP; drops are silent).
     ``retry_ms`` is the constant period at which lost ``connect`` endpoints are retried (zenoh's
     default backs off from 1 s to 4 s, too slow to see a restarted peer come back).
     ``rx_queue`` is how many of the peer's newest messages are kept between two ``drain()``.
@@ -49,6 +51,7 @@ class ZenohConfig:
     priority: str = "real_time"
     express: bool = True
     rx_queue: int = 256
+    max_block_us: int = 1000
     retry_ms: int = 100
 
     def __post_init__(self) -> None:
@@ -63,7 +66,7 @@ class ZenohConfig:
             raise ValueError(
                 f"zenoh.priority must be one of {tuple(PRIORITIES)}, got {self.priority!r}"
             )
-        for name in ("rx_queue", "retry_ms"):
+        for name in ("rx_queue", "max_block_us", "retry_ms"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"zenoh.{name} must be a positive integer, got {value!r}")
@@ -116,6 +119,9 @@ def to_zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     zcfg.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
     zcfg.insert_json5("connect/retry", json.dumps({**retry, "period_increase_factor": 1.0}))
     zcfg.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
+    zcfg.insert_json5(
+        "transport/link/tx/queue/congestion_control/drop/wait_before_drop", str(cfg.max_block_us)
+    )
     return zcfg
 
 

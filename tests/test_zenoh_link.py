@@ -23,7 +23,8 @@ pytestmark = pytest.mark.integration
 REPO = Path(__file__).resolve().parent.parent
 N = 200
 
-# The student station in a child process: sends its own N payloads, then echoes the teacher's.
+# The student station in a child process: a 1 kHz loop sending its own N payloads, one a tick,
+# and echoing every teacher payload it drains.
 STUDENT = """
 import sys, time
 from common.zenoh_link import ZenohConfig, ZenohTransport
@@ -32,14 +33,15 @@ with ZenohTransport("student", session, ZenohConfig(connect=(endpoint,))) as lin
     if not link.wait_for_peer(10.0):
         sys.exit("no teacher")
     print("ready", flush=True)
-    for i in range(n):
-        link.publish(b"s%d|" % i + bytes(i))
-    echoed, deadline = 0, time.monotonic() + 10.0
-    while echoed < n and time.monotonic() < deadline:
+    sent, echoed, deadline = 0, 0, time.monotonic() + 10.0
+    while (sent < n or echoed < n) and time.monotonic() < deadline:
+        if sent < n:
+            link.publish(b"s%d|" % sent + bytes(sent))
+            sent += 1
         for payload in link.drain():
             link.publish(payload)
             echoed += 1
-        time.sleep(0.0005)
+        time.sleep(0.001)
     print(f"echoed {echoed} send_errors {link.send_errors}", flush=True)
     sys.stdin.read()
 """
@@ -124,16 +126,18 @@ def test_payloads_both_ways_arrive_in_order_unchanged(endpoint):
     with ZenohTransport("teacher", "order", ZenohConfig(listen=(endpoint,))) as teacher:
         student = _start_student(endpoint, "order")
         try:
-            assert teacher.wait_for_peer(10.0), student.stderr
+            assert teacher.wait_for_peer(10.0)
             assert _readline(student, 10.0) == "ready"
             sent = [b"t%d|" % i + bytes(range(i % 256)) for i in range(N)]
-            for payload in sent:
-                teacher.publish(payload)
             got: list[bytes] = []
             deadline = time.monotonic() + 10.0
-            while len(got) < 2 * N and time.monotonic() < deadline:
+            i = 0
+            while len(got) < 2 * N and time.monotonic() < deadline:  # a 1 kHz station loop
+                if i < N:
+                    teacher.publish(sent[i])
+                    i += 1
                 got += teacher.drain()
-                time.sleep(0.0005)
+                time.sleep(0.001)
             assert _readline(student, 10.0) == f"echoed {N} send_errors 0"
         finally:
             _stop(student)

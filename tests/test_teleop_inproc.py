@@ -1,0 +1,191 @@
+"""Bilateral teleoperation at fixed η, both stations in one process on simulated time."""
+
+from __future__ import annotations
+
+import math
+
+import msgpack
+import numpy as np
+import pytest
+
+from common.lockstep import run_lockstep
+from common.loop import LoopStats
+from common.messages import TeacherState, encode
+from common.scenario import parse_scenario
+from common.transport import InprocBus
+from student_station.config import StudentConfig
+from student_station.reference import Reference
+from student_station.station import StudentStation
+from teacher_station.config import TeacherConfig
+from teacher_station.station import TeacherStation
+from teleteach.runtime import run_inproc
+
+
+def only_s1(paper):
+    return parse_scenario(
+        {
+            "name": "s1",
+            "center": list(paper.center),
+            "skill": [
+                {
+                    "name": "S1", "omega": 2.4, "demo": 30.0, "hands_off": 5.0,
+                    "x": {"cos": [0.08]}, "y": {"sin": [-0.08]},
+                    "fz": {"mean": -12.0, "cos": [6.0]},
+                }
+            ],
+        },
+        "test",
+    )
+
+
+class Pair:
+    """Both stations on one bus, stepped in lockstep."""
+
+    def __init__(self, scenario, student_cfg=None, teacher_cfg=None, reference=None):
+        self.bus = InprocBus()
+        self.teacher = TeacherStation(teacher_cfg or TeacherConfig(), scenario,
+                                      self.bus.end("teacher"))
+        self.student = StudentStation(student_cfg or StudentConfig(), self.bus.end("student"),
+                                      reference=reference)
+        self.stats = [LoopStats(1000.0), LoopStats(1000.0)]
+
+    def run(self, seconds, on_tick=None):
+        run_lockstep([self.teacher, self.student], self.bus.flush, int(round(seconds * 1000)),
+                     self.stats, on_tick)
+
+
+@pytest.fixture(scope="module")
+def s1_run(paper):
+    return run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(), 10.0)
+
+
+def test_student_follows_teacher_by_position_and_force(s1_run):
+    tele = s1_run.student.report()["teleop"]
+    assert tele["xy_rmse_m"] <= 5e-3
+    assert tele["force_rmse_n"] <= 2.0
+    net = s1_run.student.report()["network"]
+    assert net["rejected"] == 0 and net["accepted"] > 9000
+    # the SR really presses on the table with the operator's profile (−6 … −18 N)
+    tr = s1_run.student.trace.arrays()
+    late = tr["t"] > 3.0
+    fz = tr["f_ext"][late, 2]
+    assert -14.0 < fz.mean() < -10.0 and fz.min() < -15.0 and fz.max() > -9.0
+    # and draws the circle the operator's hand leads: about 8 cm round the centre (the hand is a
+    # 600 N/m spring dragging the teacher robot's inertia, so the path runs a little wide)
+    r = np.linalg.norm(tr["x"][late, :2] - np.array([0.45, 0.0]), axis=1)
+    assert abs(r.mean() - 0.08) < 0.01 and np.ptp(r) < 0.02
+
+
+def test_teacher_renders_the_students_contact_force(s1_run):
+    tr = s1_run.teacher.trace.arrays()
+    late = tr["t"] > 3.0
+    # at η = 0 the rendered force is the contact reaction −f_ext,s
+    assert np.allclose(tr["f_render"][late], -tr["f_ext_s"][late], atol=1e-9)
+    assert tr["f_render"][late, 2].mean() > 9.0  # the table pushes back on the hand
+
+
+def test_inproc_runs_are_deterministic(paper):
+    a = run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(), 1.0).student.trace.arrays()
+    b = run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(), 1.0).student.trace.arrays()
+    assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["f_ext"], b["f_ext"])
+
+
+class CircleReference:
+    """An autonomous reference drawing a circle (what a learned skill will provide)."""
+
+    def __init__(self, centre, radius=0.05, omega=2.0):
+        self.c, self.r, self.w, self.t = np.asarray(centre, float), radius, omega, 0.0
+
+    def step(self, x, xd, f_ext, eta, dt):
+        self.t += dt
+        th = self.w * self.t
+        x_ref = self.c + self.r * np.array([math.cos(th), math.sin(th), 0.0])
+        xd_ref = self.r * self.w * np.array([-math.sin(th), math.cos(th), 0.0])
+        xdd_ref = -self.r * self.w**2 * np.array([math.cos(th), math.sin(th), 0.0])
+        return Reference(x_ref, xd_ref, xdd_ref, np.zeros(3), self.w)
+
+
+def test_with_eta_one_the_teacher_follows_the_student(paper):
+    scenario = parse_scenario(
+        {"name": "hands-off", "center": [0.45, 0.0],
+         "skill": [{"name": "idle", "omega": 1.0, "demo": 1.0, "hands_off": 10.0,
+                    "x": {}, "y": {}, "fz": {}}]},
+        "test",
+    )
+    centre = np.array([0.45, 0.0, 0.25])  # in free air above the table
+    pair = Pair(scenario, StudentConfig(eta=1.0), reference=CircleReference(centre))
+    pair.run(6.0)
+    st, te = pair.student.trace.arrays(), pair.teacher.trace.arrays()
+    late = st["t"] > 3.0
+    # the SR runs its own reference: a 5 cm circle ...
+    r = np.linalg.norm(st["x"][late, :2] - centre[:2], axis=1)
+    assert np.abs(r - 0.05).max() < 0.01
+    # ... and the hands-off TR is pulled along by the PD+ towards the SR (P1 (1)-(2))
+    err = np.linalg.norm(te["x"][late] - te["x_s"][late], axis=1)
+    assert np.sqrt(np.mean(err**2)) < 5e-3
+    assert np.ptp(te["x"][late, 0]) > 0.08  # the TR really moves, it does not sit still
+
+
+def test_link_loss_holds_the_student_and_silences_the_teacher_then_resumes(paper):
+    pair = Pair(only_s1(paper))
+    pair.run(4.0)
+    pair.bus.connected = False  # the wire is cut at t = 4 s
+    t_cut = 4.0
+    pair.run(2.5)
+    ev = pair.student.link.monitor.events
+    assert [e for _, e in ev] == ["present", "lost"]
+    assert ev[1][0] - t_cut <= 0.150  # detected within 150 ms
+    st = pair.student.trace.arrays()
+    after = (st["t"] >= ev[1][0]) & (st["t"] <= ev[1][0] + 2.0)
+    drift = np.linalg.norm(st["x"][after] - st["x"][after][0], axis=1)
+    assert drift.max() < 5e-3  # holds still, compliantly
+    te = pair.teacher.trace.arrays()
+    t_lost_teacher = pair.teacher.link.monitor.events[-1][0]
+    quiet = te["t"] > t_lost_teacher + 1e-3
+    assert np.all(te["f_render"][quiet] == 0.0)  # no remote force rendered
+    pair.bus.connected = True  # back at t = 6.5 s
+    pair.run(4.0)
+    assert [e for _, e in pair.student.link.monitor.events] == ["present", "lost", "present"]
+    st = pair.student.trace.arrays()
+    resumed = st["t"] > 8.0
+    err = np.linalg.norm(st["x"][resumed, :2] - st["x_t"][resumed, :2], axis=1)
+    assert np.sqrt(np.mean(err**2)) < 5e-3  # teleoperation resumed without a restart
+
+
+def test_bad_messages_are_dropped_and_counted_and_never_reach_the_controller(paper):
+    pair = Pair(only_s1(paper))
+    student_end = pair.bus._boxes["student"].queue
+    bad = [
+        b"\x00\xff garbage",
+        msgpack.packb({"v": 1, "k": "teacher", "seq": 10**6}),
+        encode(TeacherState(10**6, 0.0, np.full(3, np.nan), np.zeros(3), np.zeros(3))),
+        encode(TeacherState(10**6, 0.0, np.array([50.0, 0, 0]), np.zeros(3), np.zeros(3))),
+    ]
+
+    def inject(k):
+        if k % 97 == 0:
+            student_end.extend(bad)
+        if k % 101 == 0 and student_end:
+            student_end.append(student_end[-1])  # the newest message, twice
+        if k % 103 == 0 and pair.student.link.last is not None:
+            student_end.append(encode(pair.student.link.last))  # an old one, out of order
+
+    pair.run(6.0, inject)
+    net = pair.student.link.stats()
+    assert net["rejected"] >= 4 * 61
+    assert net["duplicates"] > 0 and net["reordered"] > 0
+    assert net["counts"]["malformed"] > 0 and net["counts"]["non_finite"] > 0
+    assert net["counts"]["out_of_range"] > 0 and net["counts"]["schema"] > 0
+    tele = pair.student.report()["teleop"]
+    assert tele["xy_rmse_m"] < 5e-3  # control never saw them
+    assert not pair.student.report()["bounds"]["diverged"]
+
+
+def test_student_holds_its_pose_while_no_teacher_ever_appears():
+    bus = InprocBus()
+    student = StudentStation(StudentConfig(), bus.end("student"))
+    x0 = student.robot.x.copy()
+    for _ in range(2000):
+        student.tick()
+    assert not student.link.present
+    assert np.linalg.norm(student.robot.x - x0) < 1e-3
