@@ -67,7 +67,6 @@ class PandaDynamics:
         self.R = np.eye(3)
         self.xd = np.zeros(3)
         self.J = np.zeros((6, 7))
-        self.M = np.zeros((7, 7))
         self.Minv = np.zeros((7, 7))
         self.g = np.zeros(7)
         self.nle = np.zeros(7)
@@ -90,8 +89,6 @@ class PandaDynamics:
         self.J[:] = pin.getFrameJacobian(model, data, self.frame_id, _LWA)
         self.dJdq[:] = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _LWA).vector
         self.xd[:] = self.J[:3] @ self.dq
-        self.M[:] = data.M
-        self.M[self._lower] = self.M.T[self._lower]  # Pinocchio fills the upper triangle only
         self.Minv[:] = pin.computeMinverse(model, data, self.q)
         self.Minv[self._lower] = self.Minv.T[self._lower]
         self.nle[:] = data.nle
@@ -102,6 +99,13 @@ class PandaDynamics:
         self.Lambda[:] = _inv(Lambda6_inv[:3, :3], signature="d->d")
         self.Jbar_T[:] = self.Lambda6 @ JMinv  # transpose of the dynamically consistent inverse
         return self
+
+    @property
+    def M(self) -> np.ndarray:
+        """Joint inertia at the last update (Pinocchio fills its upper triangle only)."""
+        M = np.array(self.data.M)
+        M[self._lower] = M.T[self._lower]
+        return M
 
     def tool_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tool position and rotation at ``q`` (kinematics only, does not touch ``update`` state)."""

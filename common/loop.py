@@ -23,8 +23,14 @@ import numpy as np
 class LoopConfig:
     rate_hz: float = 1000.0
     catchup_ms: float = 10.0  # beyond this lag, missed control ticks are skipped (world under ZOH)
+    # Real-time mode asks the OS for SCHED_FIFO at this priority for the control thread and
+    # holds /dev/cpu_dma_latency at 0, as a real robot's control loop would (best effort: both
+    # need privileges; what was granted is reported). 0 keeps the default scheduler.
+    rt_priority: int = 40
 
     def __post_init__(self) -> None:
+        if not 0 <= self.rt_priority <= 99:
+            raise ValueError(f"rt_priority must be in [0, 99], got {self.rt_priority}")
         if not 1.0 <= self.rate_hz <= 10000.0:
             raise ValueError(f"rate_hz must be in [1, 10000], got {self.rate_hz}")
         if not 0.0 <= self.catchup_ms <= 1000.0:

@@ -6,6 +6,7 @@ runner): :meth:`tick` once per period, :meth:`coast` through skipped periods.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 
@@ -14,6 +15,8 @@ import numpy as np
 from common.liveliness import LinkConfig, PeerMonitor
 from common.messages import Message, MessageLimits, Receiver, encode
 from common.transport import Transport, peer_of
+
+_log = logging.getLogger("teleteach.link")
 
 
 class PeerLink:
@@ -56,6 +59,8 @@ class PeerLink:
         elif event == "lost":
             self.receiver.reset_sequence()  # a restarted peer counts its seq from 0 again
             self.coupled_since = float("inf")
+        if event is not None:  # rare: once per change of presence
+            _log.info("%s %s at t=%.3f", peer_of(self.role), event, now)
         return event
 
     @property

@@ -117,7 +117,11 @@ class StudentStation:
         )
 
     def _accumulate(self, teacher: TeacherState) -> None:
-        e_xy = self.robot.x[:2] - teacher.x[:2]
+        """Same-instant tracking error: the teacher's position is carried forward from its stamp
+        to now with its own velocity, so the figure does not depend on how old the last message
+        happens to be (one tick in lockstep, a fraction of a ms over Zenoh)."""
+        age = max(self.clock() - teacher.t, 0.0)
+        e_xy = self.robot.x[:2] - (teacher.x[:2] + age * teacher.xd[:2])
         e_f = self.f_ext[2] - teacher.f_h[2]
         self._sq[0] += e_xy @ e_xy
         self._sq[1] += e_f * e_f

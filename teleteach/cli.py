@@ -79,7 +79,7 @@ def _run_station(role: str, build, session, config, connect, listen, duration, o
     from common.zenoh_link import ZenohTransport
     from teleteach.runtime import RunLimits, StopFlag, run_realtime, write_station_outputs
 
-    logging.basicConfig(level=logging.WARNING, format=f"{role}: %(message)s")
+    logging.basicConfig(level=logging.INFO, format=f"{role}: %(message)s", stream=sys.stderr)
     stop = StopFlag()
     stop.install()
     zcfg = _zenoh_config(config, listen, connect)

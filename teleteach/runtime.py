@@ -6,9 +6,13 @@ know none of them.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
+import logging
+import os
 import signal
+import struct
 import threading
 import time
 from dataclasses import dataclass
@@ -25,6 +29,7 @@ from teacher_station.config import TeacherConfig
 from teacher_station.station import TeacherStation
 
 Station = StudentStation | TeacherStation
+_log = logging.getLogger("teleteach.runtime")
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,38 @@ class StopFlag:
 
     def __bool__(self) -> bool:
         return self._event.is_set()
+
+
+@contextlib.contextmanager
+def realtime_os(priority: int):
+    """SCHED_FIFO for this thread and a zero CPU DMA latency request, each if permitted.
+
+    Yields what was granted: ``{"rt_priority": int, "cpu_dma_latency": bool}``.
+    """
+    granted = {"rt_priority": 0, "cpu_dma_latency": False}
+    old_policy = os.sched_getscheduler(0)
+    old_param = os.sched_getparam(0)
+    latency = None
+    if priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            granted["rt_priority"] = priority
+        except (PermissionError, OSError) as exc:
+            _log.info("real-time priority not granted (%s); running with the default scheduler",
+                      exc)
+        try:
+            latency = open("/dev/cpu_dma_latency", "wb", buffering=0)  # noqa: SIM115
+            latency.write(struct.pack("i", 0))
+            granted["cpu_dma_latency"] = True
+        except OSError:
+            latency = None
+    try:
+        yield granted
+    finally:
+        if latency is not None:
+            latency.close()
+        if granted["rt_priority"]:
+            os.sched_setscheduler(0, old_policy, old_param)
 
 
 def run_realtime(
@@ -87,11 +124,13 @@ def run_realtime(
     gc.freeze()
     gc.disable()
     try:
-        stats = loop.run(station, should_stop)
+        with realtime_os(loop_cfg.rt_priority) as granted:
+            stats = loop.run(station, should_stop)
     finally:
         gc.enable()
         gc.unfreeze()
     summary = stats.summary()
+    summary.update(granted)
     summary["peer_seen"] = state["t_start"] is not None
     return summary
 

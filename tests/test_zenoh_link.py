@@ -22,6 +22,9 @@ pytestmark = pytest.mark.integration
 
 REPO = Path(__file__).resolve().parent.parent
 N = 200
+# This VM stalls threads for milliseconds: with zenoh's default 1 ms, a stalled sender drops a
+# message now and then (congestion control DROP, by design). The ordering test waits longer.
+PATIENT_US = 50_000
 
 # The student station in a child process: a 1 kHz loop sending its own N payloads, one a tick,
 # and echoing every teacher payload it drains.
@@ -29,7 +32,8 @@ STUDENT = """
 import sys, time
 from common.zenoh_link import ZenohConfig, ZenohTransport
 endpoint, session, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
-with ZenohTransport("student", session, ZenohConfig(connect=(endpoint,))) as link:
+cfg = ZenohConfig(connect=(endpoint,), max_block_us=int(sys.argv[4]))
+with ZenohTransport("student", session, cfg) as link:
     if not link.wait_for_peer(10.0):
         sys.exit("no teacher")
     print("ready", flush=True)
@@ -55,7 +59,7 @@ def _readline(proc: subprocess.Popen, timeout_s: float) -> str:
 def _start_student(endpoint: str, session: str) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     proc = subprocess.Popen(
-        [sys.executable, "-c", STUDENT, endpoint, session, str(N)],
+        [sys.executable, "-c", STUDENT, endpoint, session, str(N), str(PATIENT_US)],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, env=env,
     )  # fmt: skip
@@ -123,7 +127,8 @@ def test_port_taken_raises_transport_error_naming_it(endpoint):
 
 
 def test_payloads_both_ways_arrive_in_order_unchanged(endpoint):
-    with ZenohTransport("teacher", "order", ZenohConfig(listen=(endpoint,))) as teacher:
+    cfg = ZenohConfig(listen=(endpoint,), max_block_us=PATIENT_US)
+    with ZenohTransport("teacher", "order", cfg) as teacher:
         student = _start_student(endpoint, "order")
         try:
             assert teacher.wait_for_peer(10.0)

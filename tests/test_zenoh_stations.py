@@ -1,0 +1,150 @@
+"""Two real station processes over Zenoh on loopback (the CLI, real sessions, real sockets)."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from common.netutil import free_tcp_port, loopback_endpoint
+from common.scenario import default_scenario_path, load_scenario
+from student_station.config import StudentConfig
+from teacher_station.config import TeacherConfig
+from teleteach.runtime import run_inproc
+
+pytestmark = pytest.mark.integration
+
+DURATION_S = 10.0  # the first 10 s of the paper scenario are skill S1
+
+
+class Proc:
+    """A station process whose stderr lines are collected by a thread (no sleeps to sync)."""
+
+    def __init__(self, role, session, endpoint, duration, out, extra=()):
+        flag = "--listen" if role == "student" else "--connect"
+        cmd = [sys.executable, "-m", "teleteach", role, "--session", session, flag, endpoint,
+               "--duration", str(duration), "--out", str(out), *extra]
+        self.p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                  text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.log: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.p.stderr:
+            self.lines.put(line)
+
+    def wait_for(self, text: str, timeout: float) -> float:
+        """Block until a stderr line contains ``text``; returns the time it was seen."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                line = self.lines.get(timeout=0.05)
+            except queue.Empty:
+                if self.p.poll() is not None and self.lines.empty():
+                    break
+                continue
+            self.log.append(line)
+            if text in line:
+                return time.time()
+        raise AssertionError(f"{text!r} not seen within {timeout} s; log: {''.join(self.log)}")
+
+    def finish(self, timeout: float) -> int:
+        code = self.p.wait(timeout=timeout)
+        while not self.lines.empty():
+            self.log.append(self.lines.get())
+        assert code == 0, "".join(self.log)
+        return code
+
+
+def session_name() -> str:
+    return f"test-{uuid.uuid4().hex[:10]}"
+
+
+@pytest.fixture(scope="module")
+def zenoh_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("zenoh_s1")
+    endpoint, session = loopback_endpoint(free_tcp_port()), session_name()
+    student = Proc("student", session, endpoint, DURATION_S, out)
+    teacher = Proc("teacher", session, endpoint, DURATION_S, out)
+    teacher.finish(timeout=90)
+    student.finish(timeout=30)
+    return {r: json.loads((out / f"{r}.json").read_text()) for r in ("student", "teacher")}
+
+
+def test_student_follows_teacher_over_zenoh(zenoh_run):
+    tele = zenoh_run["student"]["teleop"]
+    assert tele["xy_rmse_m"] <= 5e-3
+    assert tele["force_rmse_n"] <= 2.0
+    for role in ("student", "teacher"):
+        net = zenoh_run[role]["network"]
+        assert net["rejected"] == 0
+        assert net["accepted"] > 0.95 * DURATION_S * 1000
+
+
+@pytest.mark.parametrize("role", ["student", "teacher"])
+def test_each_station_keeps_its_rate(zenoh_run, role):
+    loop = zenoh_run[role]["loop"]
+    expected = DURATION_S * loop["rate_hz"]
+    assert abs(loop["ticks"] - expected) <= 0.005 * expected
+    # the world kept pace with the wall clock over the measured run
+    assert abs(loop["ticks"] - loop["wall_s"] * loop["rate_hz"]) <= 0.005 * expected
+    assert loop["on_time_fraction"] >= 0.95
+    # catch-up policy: beyond 10 ms of lag control ticks are skipped (counted), so simulated
+    # time never trails wall time by more than that plus one tick
+    assert loop["max_lag_ms"] <= 20.0
+
+
+def test_inproc_and_zenoh_give_the_same_tracking_figures(zenoh_run):
+    scenario = load_scenario(default_scenario_path())
+    inproc = run_inproc(scenario, TeacherConfig(), StudentConfig(), DURATION_S)
+    a, b = inproc.student.report()["teleop"], zenoh_run["student"]["teleop"]
+    for key in ("xy_rmse_m", "force_rmse_n"):
+        assert b[key] == pytest.approx(a[key], rel=0.20), key
+
+
+def test_killed_teacher_is_detected_the_student_holds_then_resumes(tmp_path):
+    endpoint, session = loopback_endpoint(free_tcp_port()), session_name()
+    out_s, out_t1, out_t2 = tmp_path / "s", tmp_path / "t1", tmp_path / "t2"
+    student = Proc("student", session, endpoint, 60.0, out_s)
+    teacher = Proc("teacher", session, endpoint, 60.0, out_t1)
+    student.wait_for("teacher present", timeout=60)
+    time.sleep(3.0)  # let it teleoperate (this is the scenario, not a synchronisation)
+    teacher.p.send_signal(signal.SIGKILL)
+    t_kill = time.time()
+    teacher.p.wait(timeout=10)
+    student.wait_for("teacher lost", timeout=5)
+    time.sleep(2.5)
+    teacher2 = Proc("teacher", session, endpoint, 5.0, out_t2)
+    student.wait_for("teacher present", timeout=60)
+    teacher2.finish(timeout=60)
+    student.wait_for("teacher lost", timeout=5)
+    student.p.send_signal(signal.SIGTERM)  # a station stops cleanly and writes its files
+    student.finish(timeout=30)
+
+    report = json.loads((out_s / "student.json").read_text())
+    events = report["network"]["events"]
+    assert [e["event"] for e in events] == ["present", "lost", "present", "lost"]
+    t_lost = events[1]["t"]
+    assert 0.0 < t_lost - t_kill <= 0.150  # detected within 150 ms
+    trace = np.load(out_s / "student_trace.npz")
+    t, x = trace["t_clock"], trace["x"]
+    hold = (t >= t_lost) & (t <= t_lost + 2.0)
+    assert hold.sum() > 150
+    assert np.linalg.norm(x[hold] - x[hold][0], axis=1).max() < 5e-3  # holds still
+    t_back, t_gone = events[2]["t"], events[3]["t"]
+    resumed = (t >= t_back + 2.0) & (t < t_gone - 0.2)
+    err = np.linalg.norm(x[resumed, :2] - trace["x_t"][resumed, :2], axis=1)
+    assert resumed.sum() > 150
+    assert np.sqrt(np.mean(err**2)) < 5e-3  # teleoperation resumed, no restart of the student
+    assert Path(out_t2 / "teacher.json").exists()
