@@ -35,7 +35,9 @@ def build_pinocchio_model(cfg: PandaConfig) -> pin.Model:
         raise RuntimeError(f"unexpected joints in the Panda URDF: {names}")
     flange = model.getFrameId(FLANGE)
     parent = model.frames[flange].parentJoint
-    placement = model.frames[flange].placement * pin.SE3(np.eye(3), np.array([0, 0, cfg.tool_offset_m]))
+    placement = model.frames[flange].placement * pin.SE3(
+        np.eye(3), np.array([0, 0, cfg.tool_offset_m])
+    )
     model.addFrame(pin.Frame(TOOL_FRAME, parent, flange, placement, pin.FrameType.OP_FRAME))
     # The tool pad's mass, rigidly attached at its rest position (its travel is a few mm).
     pad_in_flange = np.array([0.0, 0.0, cfg.tool_offset_m - SPONGE_HALF_THICKNESS_M])
@@ -108,7 +110,7 @@ class PandaDynamics:
         return M
 
     def tool_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Tool position and rotation at ``q`` (kinematics only, does not touch ``update`` state)."""
+        """Tool position and rotation at ``q`` (kinematics only; ``update`` state untouched)."""
         data = self.model.createData()
         pin.framesForwardKinematics(self.model, data, np.asarray(q, dtype=float))
         pose = data.oMf[self.frame_id]

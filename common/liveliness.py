@@ -17,7 +17,9 @@ class LinkConfig:
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.peer_timeout_ms <= 60_000.0:
-            raise ValueError(f"peer_timeout_ms must be in [1, 60000] ms, got {self.peer_timeout_ms}")
+            raise ValueError(
+                f"peer_timeout_ms must be in [1, 60000] ms, got {self.peer_timeout_ms}"
+            )
         if not 0.0 <= self.resume_ramp_s <= 10.0:
             raise ValueError(f"resume_ramp_s must be in [0, 10] s, got {self.resume_ramp_s}")
 

@@ -25,7 +25,7 @@ def run_lockstep(
         raise ValueError(f"one LoopStats per station: {len(stats)} for {len(stations)}")
     clock = time.perf_counter
     for k in range(n_ticks):
-        for station, st in zip(stations, stats):
+        for station, st in zip(stations, stats, strict=True):
             t0 = clock()
             station.tick()
             st.record(0.0, clock() - t0, 1.0)

@@ -168,3 +168,49 @@ class RateLoop:
     def lag_s(self) -> float:
         """How far simulated time is behind wall time right now."""
         return (self.clock() - self._t0) - self.sim_time_s
+
+
+class SectionTimer:
+    """Per-section time of each tick (physics, dynamics, control, messaging, …), bounded memory.
+
+    ``start()`` at the top of a tick, ``lap(i)`` after each section (laps of the same section in
+    one tick add up), ``end()`` at the bottom.
+    """
+
+    def __init__(
+        self,
+        names: tuple[str, ...],
+        capacity: int = 100_000,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.names = names
+        self.capacity = capacity
+        self.clock = clock
+        self._buf = np.zeros((len(names), capacity))
+        self._n = 0
+        self._slot = 0
+        self._t = 0.0
+
+    def start(self) -> None:
+        self._slot = self._n % self.capacity
+        self._buf[:, self._slot] = 0.0
+        self._t = self.clock()
+
+    def lap(self, section: int) -> None:
+        t = self.clock()
+        self._buf[section, self._slot] += t - self._t
+        self._t = t
+
+    def end(self) -> None:
+        self._n += 1
+
+    def summary_us(self) -> dict[str, dict[str, float]]:
+        n = min(self._n, self.capacity)
+        out = {}
+        for i, name in enumerate(self.names):
+            x = 1e6 * self._buf[i, :n]
+            out[name] = {
+                "median": float(np.median(x)) if n else 0.0,
+                "p99": float(np.percentile(x, 99)) if n else 0.0,
+            }
+        return out

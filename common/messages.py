@@ -22,7 +22,13 @@ KINDS = ("teacher", "student")
 
 #: Rejections of the content of one message (SPEC §6 ``rejected``).
 CONTENT_REJECTIONS = (
-    "malformed", "version", "schema", "wrong_type", "wrong_length", "non_finite", "out_of_range",
+    "malformed",
+    "version",
+    "schema",
+    "wrong_type",
+    "wrong_length",
+    "non_finite",
+    "out_of_range",
 )
 #: Every rejection kind a :class:`Receiver` counts.
 REJECTIONS = (*CONTENT_REJECTIONS, "duplicate", "out_of_order", "stale")
@@ -95,8 +101,15 @@ class MessageLimits:
     def __post_init__(self) -> None:
         if type(self.max_bytes) is not int or self.max_bytes <= 0:
             raise ValueError(f"max_bytes must be a positive int, got {self.max_bytes!r}")
-        for name in ("max_position_m", "max_velocity_m_s", "max_force_n", "max_omega_rad_s",
-                     "max_energy_j", "max_age_s", "max_future_s"):
+        for name in (
+            "max_position_m",
+            "max_velocity_m_s",
+            "max_force_n",
+            "max_omega_rad_s",
+            "max_energy_j",
+            "max_age_s",
+            "max_future_s",
+        ):
             value = getattr(self, name)
             if value is None and name == "max_age_s":
                 continue
@@ -107,9 +120,16 @@ class MessageLimits:
         p, v, f = self.max_position_m, self.max_velocity_m_s, self.max_force_n
         e = (0.0, float(self.max_energy_j))
         bounds = {
-            "x": (-p, p), "xd": (-v, v), "f_h": (-f, f), "f_ext": (-f, f),
-            "x_ref": (-p, p), "f_ref": (-f, f), "eta": (0.0, 1.0),
-            "omega": (0.0, float(self.max_omega_rad_s)), "e_in": e, "e_out": e,
+            "x": (-p, p),
+            "xd": (-v, v),
+            "f_h": (-f, f),
+            "f_ext": (-f, f),
+            "x_ref": (-p, p),
+            "f_ref": (-f, f),
+            "eta": (0.0, 1.0),
+            "omega": (0.0, float(self.max_omega_rad_s)),
+            "e_in": e,
+            "e_out": e,
         }
         object.__setattr__(self, "_bounds", bounds)
 
@@ -118,11 +138,28 @@ Message = TeacherState | StudentState
 
 # Field layout per kind, in dataclass order: name -> "seq" | "scalar" | "vector".
 _LAYOUT = {
-    "teacher": {"seq": "seq", "t": "scalar", "x": "vector", "xd": "vector", "f_h": "vector",
-                "e_in": "scalar", "e_out": "scalar"},
-    "student": {"seq": "seq", "t": "scalar", "x": "vector", "xd": "vector", "f_ext": "vector",
-                "eta": "scalar", "x_ref": "vector", "f_ref": "vector", "omega": "scalar",
-                "e_in": "scalar", "e_out": "scalar"},
+    "teacher": {
+        "seq": "seq",
+        "t": "scalar",
+        "x": "vector",
+        "xd": "vector",
+        "f_h": "vector",
+        "e_in": "scalar",
+        "e_out": "scalar",
+    },
+    "student": {
+        "seq": "seq",
+        "t": "scalar",
+        "x": "vector",
+        "xd": "vector",
+        "f_ext": "vector",
+        "eta": "scalar",
+        "x_ref": "vector",
+        "f_ref": "vector",
+        "omega": "scalar",
+        "e_in": "scalar",
+        "e_out": "scalar",
+    },
 }
 _CLASS = {"teacher": TeacherState, "student": StudentState}
 _KEYS = {kind: frozenset(layout) | {"v", "k"} for kind, layout in _LAYOUT.items()}
@@ -131,18 +168,37 @@ _KEYS = {kind: frozenset(layout) | {"v", "k"} for kind, layout in _LAYOUT.items(
 def encode(msg: Message) -> bytes:
     """The msgpack payload of ``msg``: a map of the field names plus ``v`` and ``k``."""
     if type(msg) is TeacherState:
-        return msgpack.packb({
-            "v": SCHEMA_VERSION, "k": "teacher", "seq": int(msg.seq), "t": float(msg.t),
-            "x": msg.x.tolist(), "xd": msg.xd.tolist(), "f_h": msg.f_h.tolist(),
-            "e_in": float(msg.e_in), "e_out": float(msg.e_out),
-        })
+        return msgpack.packb(
+            {
+                "v": SCHEMA_VERSION,
+                "k": "teacher",
+                "seq": int(msg.seq),
+                "t": float(msg.t),
+                "x": msg.x.tolist(),
+                "xd": msg.xd.tolist(),
+                "f_h": msg.f_h.tolist(),
+                "e_in": float(msg.e_in),
+                "e_out": float(msg.e_out),
+            }
+        )
     if type(msg) is StudentState:
-        return msgpack.packb({
-            "v": SCHEMA_VERSION, "k": "student", "seq": int(msg.seq), "t": float(msg.t),
-            "x": msg.x.tolist(), "xd": msg.xd.tolist(), "f_ext": msg.f_ext.tolist(),
-            "eta": float(msg.eta), "x_ref": msg.x_ref.tolist(), "f_ref": msg.f_ref.tolist(),
-            "omega": float(msg.omega), "e_in": float(msg.e_in), "e_out": float(msg.e_out),
-        })
+        return msgpack.packb(
+            {
+                "v": SCHEMA_VERSION,
+                "k": "student",
+                "seq": int(msg.seq),
+                "t": float(msg.t),
+                "x": msg.x.tolist(),
+                "xd": msg.xd.tolist(),
+                "f_ext": msg.f_ext.tolist(),
+                "eta": float(msg.eta),
+                "x_ref": msg.x_ref.tolist(),
+                "f_ref": msg.f_ref.tolist(),
+                "omega": float(msg.omega),
+                "e_in": float(msg.e_in),
+                "e_out": float(msg.e_out),
+            }
+        )
     raise TypeError(f"encode expects a TeacherState or StudentState, got {type(msg).__name__}")
 
 
@@ -180,8 +236,14 @@ def _unpack(payload: bytes, max_bytes: int) -> dict:
         raise MessageError("malformed", f"payload of {size} bytes exceeds max_bytes={max_bytes}")
     try:
         data = msgpack.unpackb(
-            payload, raw=False, strict_map_key=True, max_str_len=256, max_bin_len=256,
-            max_array_len=64, max_map_len=64, max_ext_len=64,
+            payload,
+            raw=False,
+            strict_map_key=True,
+            max_str_len=256,
+            max_bin_len=256,
+            max_array_len=64,
+            max_map_len=64,
+            max_ext_len=64,
         )
     except Exception as exc:  # msgpack raises ValueError subclasses, UnicodeError, StackError...
         raise MessageError("malformed", f"payload is not one msgpack object: {exc!r}") from None
@@ -344,18 +406,28 @@ class Receiver:
             raise MessageError(kind, f"seq = {msg.seq} after accepted seq {last}")
         age = now - msg.t
         if self.limits.max_age_s is not None and age > self.limits.max_age_s:
-            raise MessageError("stale", f"t = {msg.t!r} is {age:.3f} s old at receiver time "
-                               f"{now!r} (max_age_s={self.limits.max_age_s})")
+            raise MessageError(
+                "stale",
+                f"t = {msg.t!r} is {age:.3f} s old at receiver time "
+                f"{now!r} (max_age_s={self.limits.max_age_s})",
+            )
         if -age > self.limits.max_future_s:
-            raise MessageError("out_of_range", f"t = {msg.t!r} is {-age:.3f} s ahead of receiver "
-                               f"time {now!r} (max_future_s={self.limits.max_future_s})")
+            raise MessageError(
+                "out_of_range",
+                f"t = {msg.t!r} is {-age:.3f} s ahead of receiver "
+                f"time {now!r} (max_future_s={self.limits.max_future_s})",
+            )
 
     def _reject(self, err: MessageError) -> None:
         self.counts[err.kind] += 1
         if err.kind not in self._warned:
             self._warned.add(err.kind)
-            _log.warning("rejected a %s message (%s); further %s rejections are only counted",
-                         self.expect, err, err.kind)
+            _log.warning(
+                "rejected a %s message (%s); further %s rejections are only counted",
+                self.expect,
+                err,
+                err.kind,
+            )
 
     def reset_sequence(self) -> None:
         """Forget the last seq (the peer was declared gone; a restarted peer starts again at 0)."""
@@ -383,13 +455,20 @@ class Receiver:
 
     def delay_stats(self) -> dict[str, float | None]:
         """One-way delay of accepted messages (sender stamp to acceptance), ms; None if none."""
-        return {"mean_delay_ms": self.delays.mean_ms(),
-                "p99_delay_ms": self.delays.quantile_ms(0.99)}
+        return {
+            "mean_delay_ms": self.delays.mean_ms(),
+            "p99_delay_ms": self.delays.quantile_ms(0.99),
+        }
 
     def stats(self) -> dict:
         """Counters and delay figures for SPEC §6 ``network``."""
         return {
-            "received": self.received, "accepted": self.accepted, "rejected": self.rejected,
-            "duplicates": self.duplicates, "reordered": self.reordered, "late": self.late,
-            **self.delay_stats(), "counts": dict(self.counts),
+            "received": self.received,
+            "accepted": self.accepted,
+            "rejected": self.rejected,
+            "duplicates": self.duplicates,
+            "reordered": self.reordered,
+            "late": self.late,
+            **self.delay_stats(),
+            "counts": dict(self.counts),
         }

@@ -17,7 +17,9 @@ FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 FLANGE = "panda_hand"  # the body the tool (sponge or handle) is mounted on
 TOOL_FRAME = "tool"
 SPONGE_HALF_SIZE_M = (0.035, 0.035, 0.01)  # the pad box (half extents)
-SPONGE_HALF_THICKNESS_M = SPONGE_HALF_SIZE_M[2]  # frame / site at the sponge's contact face, added to both models
+SPONGE_HALF_THICKNESS_M = SPONGE_HALF_SIZE_M[
+    2
+]  # frame / site at the sponge's contact face, added to both models
 
 # Limits of the real Panda (Franka datasheet, also in the URDF).
 TAU_MAX_NM = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])

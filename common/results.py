@@ -5,7 +5,12 @@ from __future__ import annotations
 from common.scenario import Scenario
 
 NETEM_NONE = {
-    "delay_ms": 0.0, "jitter_ms": 0.0, "loss": 0.0, "burst": 0.0, "dup": 0.0, "reorder": 0.0,
+    "delay_ms": 0.0,
+    "jitter_ms": 0.0,
+    "loss": 0.0,
+    "burst": 0.0,
+    "dup": 0.0,
+    "reorder": 0.0,
     "rate_mbit": None,
 }
 
@@ -34,7 +39,9 @@ def _network(teacher: dict, student: dict) -> dict:
     t, s = teacher["network"], student["network"]
     received = t["received"] + s["received"]
     lost = max(t["sent"] - s["received"], 0) + max(s["sent"] - t["received"], 0)
-    weights = [(n["accepted"], n["mean_delay_ms"]) for n in (t, s) if n["mean_delay_ms"] is not None]
+    weights = [
+        (n["accepted"], n["mean_delay_ms"]) for n in (t, s) if n["mean_delay_ms"] is not None
+    ]
     total = sum(w for w, _ in weights)
     p99s = [n["p99_delay_ms"] for n in (t, s) if n["p99_delay_ms"] is not None]
     return {
@@ -84,7 +91,10 @@ def build_results(
         "passivity": {"min_channel_energy_j": None, "dissipated_j": 0.0, "diverged": diverged},
         "network": _network(teacher, student),
         "loop": _loop(teacher, student),
-        "events": {"teacher": teacher["network"]["events"], "student": student["network"]["events"]},
+        "events": {
+            "teacher": teacher["network"]["events"],
+            "student": student["network"]["events"],
+        },
         "wall_s": wall_s,
         "sim_s": max(teacher["sim_s"], student["sim_s"]),
     }

@@ -59,7 +59,9 @@ class SceneConfig:
                 f"sponge_damping_n_s_m must be in [0, 1000], got {self.sponge_damping_n_s_m}"
             )
         if not 0.001 <= self.sponge_travel_m <= 0.1:
-            raise ValueError(f"sponge_travel_m must be in [0.001, 0.1] m, got {self.sponge_travel_m}")
+            raise ValueError(
+                f"sponge_travel_m must be in [0.001, 0.1] m, got {self.sponge_travel_m}"
+            )
 
 
 def _urdf_for_mujoco() -> str:
@@ -68,7 +70,9 @@ def _urdf_for_mujoco() -> str:
         f'<mujoco><compiler meshdir="{mesh_dir}" strippath="true" discardvisual="true" '
         'fusestatic="false"/></mujoco>'
     )
-    return re.sub(r"(<robot[^>]*>)", lambda m: m.group(1) + compiler, panda_urdf_path().read_text(), 1)
+    return re.sub(
+        r"(<robot[^>]*>)", lambda m: m.group(1) + compiler, panda_urdf_path().read_text(), count=1
+    )
 
 
 def build_model(panda: PandaConfig, scene: SceneConfig) -> mujoco.MjModel:
@@ -225,7 +229,12 @@ class PandaSim:
         self._f_friction[:2] = -self.scene.friction * n_total * v_t / np.sqrt(v_t @ v_t + eps * eps)
         self._f_friction[2] = 0.0
         mujoco.mj_applyFT(
-            self.model, d, self._f_friction, self._zero3, point, self._pad_body,
+            self.model,
+            d,
+            self._f_friction,
+            self._zero3,
+            point,
+            self._pad_body,
             self._qfrc_friction,
         )
 

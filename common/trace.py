@@ -32,8 +32,10 @@ class Trace:
         self.n += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: col[: self.n].squeeze(axis=1) if col.shape[1] == 1 else col[: self.n]
-                for name, col in self.data.items()}
+        return {
+            name: col[: self.n].squeeze(axis=1) if col.shape[1] == 1 else col[: self.n]
+            for name, col in self.data.items()
+        }
 
     def save(self, path: str | Path) -> None:
         np.savez_compressed(path, **self.arrays())

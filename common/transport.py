@@ -1,4 +1,4 @@
-"""The transport interface the stations talk through, and the in-memory bus for ``--transport inproc``.
+"""The transport interface of the stations, and the in-memory bus for ``--transport inproc``.
 
 A transport moves opaque byte payloads between the two stations of one session. It knows nothing of
 message contents (that is :mod:`common.messages`) nor of impairment (that is :mod:`netem`).

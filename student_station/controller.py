@@ -30,8 +30,9 @@ def impedance_force(
 ) -> np.ndarray:
     """u_ufic,s = u_m,s + u_f,s with the force part as a pure feed-forward, P1 (5)-(6).
 
-    ``mu_xd_ref`` is the task-space Coriolis term C_c ẋ_ref. The force PID of P1 (7) and its
-    energy tank come with the autonomy issue; here f_ref is fed forward.
+    ``mu_xd_ref`` stands for the task-space Coriolis term C_c ẋ_ref: with the joint-space
+    Coriolis compensation of :func:`common.task_control.task_torque` it is −Λ J̇q̇. The force PID
+    of P1 (7) and its energy tank come with the autonomy issue; here f_ref is fed forward.
     """
     return Lambda @ xdd_ref + mu_xd_ref + g.k_n_m * (x_ref - x) + g.d_n_s_m * (xd_ref - xd) + f_ref
 

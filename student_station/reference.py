@@ -28,8 +28,9 @@ class ReferenceSource(Protocol):
 
 
 class AutonomySource(Protocol):
-    def step(self, f_d: np.ndarray, ref: Reference, x: np.ndarray, f_ext: np.ndarray,
-             dt: float) -> float: ...
+    def step(
+        self, f_d: np.ndarray, ref: Reference, x: np.ndarray, f_ext: np.ndarray, dt: float
+    ) -> float: ...
 
 
 class HoldReference:

@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.robot import Robot
 from common.station_base import Divergence, PeerLink, rms
@@ -26,6 +27,8 @@ from student_station.reference import (
     ReferenceSource,
 )
 
+SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
+PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
 
 
@@ -46,6 +49,7 @@ class StudentStation:
         self.dt = self.robot.dt
         self.k = 0  # ticks and coasted steps so far
         self.clock = clock if clock is not None else self.sim_time
+        self.timer = SectionTimer(SECTIONS)
         self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
         self.reference = reference if reference is not None else HoldReference()
         self.autonomy = autonomy if autonomy is not None else FixedAutonomy(cfg.eta)
@@ -59,8 +63,17 @@ class StudentStation:
         self._n_sq = 0
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
-            {"t": 1, "t_clock": 1, "x": 3, "x_t": 3, "f_ext": 3, "f_h": 3, "present": 1,
-             "coupling": 1, "eta": 1},
+            {
+                "t": 1,
+                "t_clock": 1,
+                "x": 3,
+                "x_t": 3,
+                "f_ext": 3,
+                "f_h": 3,
+                "present": 1,
+                "coupling": 1,
+                "eta": 1,
+            },
             every,
             trace_capacity,
         )
@@ -70,10 +83,13 @@ class StudentStation:
 
     # -- one control tick -------------------------------------------------------------------
     def tick(self) -> None:
-        robot, link = self.robot, self.link
+        robot, link, timer = self.robot, self.link, self.timer
+        timer.start()
         robot.sense()
         self.f_ext = robot.contact_force() + self.rng.normal(0.0, self.cfg.sensing.force_noise_n, 3)
+        timer.lap(DYNAMICS)
         event = link.poll()
+        timer.lap(MESSAGING)
         if event == "lost" or (event is None and not link.present and self.k == 0):
             self.x_hold = robot.x.copy()
         teacher = link.last if link.present else TEACHER_IDLE
@@ -85,9 +101,17 @@ class StudentStation:
         if w > 0.0:
             u_t = teleop_force(teacher.x, teacher.xd, teacher.f_h, x, xd, self.cfg.teleop)
             self.eta = self.autonomy.step(teacher.f_h, ref, x, self.f_ext, self.dt)
+            Lambda = robot.dyn.Lambda
             u_ufic = impedance_force(
-                ref.x_ref, ref.xd_ref, ref.xdd_ref, ref.f_ref, x, xd,
-                robot.dyn.Lambda, np.zeros(3), self.cfg.impedance,
+                ref.x_ref,
+                ref.xd_ref,
+                ref.xdd_ref,
+                ref.f_ref,
+                x,
+                xd,
+                Lambda,
+                -Lambda @ robot.dyn.dJdq[:3],
+                self.cfg.impedance,
             )
             u = w * blend(self.eta, u_ufic, u_t) + (1.0 - w) * u_hold
             if self.clock() - link.coupled_since >= self.cfg.metrics_settle_s:
@@ -95,14 +119,26 @@ class StudentStation:
         else:
             u = u_hold
         robot.command(u)
-        self.divergence.check(x, self.f_ext)
+        timer.lap(CONTROL)
         link.publish(self._message)
+        timer.lap(MESSAGING)
+        self.divergence.check(x, self.f_ext)
         if self.trace.due():
             self.trace.record(
-                t=self.sim_time(), t_clock=self.clock(), x=x, x_t=teacher.x, f_ext=self.f_ext,
-                f_h=teacher.f_h, present=float(link.present), coupling=w, eta=self.eta,
+                t=self.sim_time(),
+                t_clock=self.clock(),
+                x=x,
+                x_t=teacher.x,
+                f_ext=self.f_ext,
+                f_h=teacher.f_h,
+                present=float(link.present),
+                coupling=w,
+                eta=self.eta,
             )
+        timer.lap(LOGGING)
         robot.step()
+        timer.lap(PHYSICS)
+        timer.end()
         self.k += 1
 
     def coast(self, n: int) -> None:
@@ -112,7 +148,14 @@ class StudentStation:
     def _message(self, seq: int, t: float) -> StudentState:
         r = self.robot
         return StudentState(
-            seq, t, r.x, r.xd, self.f_ext, self.eta, self._ref.x_ref, self._ref.f_ref,
+            seq,
+            t,
+            r.x,
+            r.xd,
+            self.f_ext,
+            self.eta,
+            self._ref.x_ref,
+            self._ref.f_ref,
             self._ref.omega,
         )
 
@@ -135,6 +178,7 @@ class StudentStation:
             "sim_s": self.sim_time(),
             "network": self.link.stats(),
             "bounds": self.divergence.summary(),
+            "sections_us": self.timer.summary_us(),
             "teleop": {
                 "xy_rmse_m": rms(self._sq[0], self._n_sq),
                 "force_rmse_n": rms(self._sq[1], self._n_sq),

@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.robot import Robot
 from common.scenario import Scenario
@@ -22,6 +23,8 @@ from teacher_station.config import TeacherConfig
 from teacher_station.controller import hold_force, teacher_force
 from teacher_station.operator import ScriptedOperator
 
+SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
+PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 STUDENT_IDLE = StudentState(
     0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3), 0.0, np.zeros(3), np.zeros(3), 0.0
 )
@@ -45,6 +48,7 @@ class TeacherStation:
         self.dt = self.robot.dt
         self.k = 0
         self.clock = clock if clock is not None else self.sim_time
+        self.timer = SectionTimer(SECTIONS)
         self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
         self.operator = ScriptedOperator(scenario, cfg.operator)
         self.scenario_t0: float | None = None  # sim time the scenario started (student seen)
@@ -53,8 +57,18 @@ class TeacherStation:
         self.f_h = np.zeros(3)
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
-            {"t": 1, "t_clock": 1, "x": 3, "x_s": 3, "f_h": 3, "f_ext_s": 3, "f_render": 3,
-             "present": 1, "eta": 1, "skill": 1},
+            {
+                "t": 1,
+                "t_clock": 1,
+                "x": 3,
+                "x_s": 3,
+                "f_h": 3,
+                "f_ext_s": 3,
+                "f_render": 3,
+                "present": 1,
+                "eta": 1,
+                "skill": 1,
+            },
             every,
             trace_capacity,
         )
@@ -66,9 +80,12 @@ class TeacherStation:
         return None if self.scenario_t0 is None else self.sim_time() - self.scenario_t0
 
     def tick(self) -> None:
-        robot, link = self.robot, self.link
+        robot, link, timer = self.robot, self.link, self.timer
+        timer.start()
         robot.sense()
+        timer.lap(DYNAMICS)
         event = link.poll()
+        timer.lap(MESSAGING)
         if event == "present" and self.scenario_t0 is None:
             self.scenario_t0 = self.sim_time()
         if event == "lost":
@@ -82,24 +99,42 @@ class TeacherStation:
         u_hold = hold_force(self.x_hold, x, xd, self.cfg.hold)
         if w > 0.0:
             u_remote = teacher_force(
-                student.eta, student.x, student.xd, student.f_ext, x, xd,
-                self.cfg.pd_plus, self.cfg.render_gain,
+                student.eta,
+                student.x,
+                student.xd,
+                student.f_ext,
+                x,
+                xd,
+                self.cfg.pd_plus,
+                self.cfg.render_gain,
             )
             u = w * u_remote + (1.0 - w) * u_hold
         else:
             u_remote = np.zeros(3)
             u = u_hold
         robot.command(u)
-        robot.apply_tool_force(op.f_h)
-        self.divergence.check(x, op.f_h)
+        timer.lap(CONTROL)
         link.publish(self._message)
+        timer.lap(MESSAGING)
+        self.divergence.check(x, op.f_h)
         if self.trace.due():
             self.trace.record(
-                t=self.sim_time(), t_clock=self.clock(), x=x, x_s=student.x, f_h=op.f_h,
-                f_ext_s=student.f_ext, f_render=w * u_remote, present=float(link.present),
-                eta=student.eta, skill=float(op.skill),
+                t=self.sim_time(),
+                t_clock=self.clock(),
+                x=x,
+                x_s=student.x,
+                f_h=op.f_h,
+                f_ext_s=student.f_ext,
+                f_render=w * u_remote,
+                present=float(link.present),
+                eta=student.eta,
+                skill=float(op.skill),
             )
+        timer.lap(LOGGING)
+        robot.apply_tool_force(op.f_h)  # the operator's hand is part of the simulated world
         robot.step()
+        timer.lap(PHYSICS)
+        timer.end()
         self.k += 1
 
     def coast(self, n: int) -> None:
@@ -116,6 +151,7 @@ class TeacherStation:
             "scenario_t0_s": self.scenario_t0,
             "network": self.link.stats(),
             "bounds": self.divergence.summary(),
+            "sections_us": self.timer.summary_us(),
         }
 
     def close(self) -> None:

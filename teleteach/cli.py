@@ -153,11 +153,15 @@ def teacher(
 @app.command()
 def demo(
     scenario: ScenarioOpt = None,
-    session: Annotated[str | None, typer.Option(help="Session name (default: a fresh one).")] = None,
+    session: Annotated[
+        str | None, typer.Option(help="Session name (default: a fresh one).")
+    ] = None,
     listen: Annotated[
         str | None,
-        typer.Option(help="Endpoint the student listens on and the teacher connects to "
-                     "(default: tcp/127.0.0.1:<free port>)."),
+        typer.Option(
+            help="Endpoint the student listens on and the teacher connects to "
+            "(default: tcp/127.0.0.1:<free port>)."
+        ),
     ] = None,
     duration: DurationOpt = None,
     out: Annotated[Path | None, typer.Option(help="Folder for results.json.")] = None,
@@ -178,10 +182,39 @@ def demo(
     Console().print(f"results: {out / 'results.json'}")
 
 
+@app.command()
+def bench(
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    quick: Annotated[bool, typer.Option(help="Shorter runs (a smoke test of the bench).")] = False,
+    scenario: ScenarioOpt = None,
+) -> None:
+    """Benchmarks (SPEC §13): tick costs and breakdown, Zenoh round trip, deadline misses."""
+    import json
+
+    from rich.progress import Progress
+
+    from teleteach.bench import run_bench
+
+    scn_path = scenario or default_scenario_path()
+    scn = load_scenario(scn_path)
+    with Progress(console=console, transient=True) as progress:
+        task = progress.add_task("bench", total=4)
+
+        def step(name):
+            progress.update(task, advance=1, description=name)
+
+        result = run_bench(scn, scn_path, quick=quick, progress=step)
+    if json_out:
+        print(json.dumps(result, indent=2))
+        return
+    from teleteach.demo import print_bench
+
+    print_bench(result, Console())
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(app())
-

@@ -19,11 +19,30 @@ from common.scenario import Scenario
 _POLL_S = 0.2
 
 
-def station_command(role: str, session: str, endpoint: str, duration: float, out: Path,
-                    scenario: Path | None = None, config: Path | None = None) -> list[str]:
+def station_command(
+    role: str,
+    session: str,
+    endpoint: str,
+    duration: float,
+    out: Path,
+    scenario: Path | None = None,
+    config: Path | None = None,
+) -> list[str]:
     flag = "--listen" if role == "student" else "--connect"
-    cmd = [sys.executable, "-m", "teleteach", role, "--session", session, flag, endpoint,
-           "--duration", f"{duration}", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "teleteach",
+        role,
+        "--session",
+        session,
+        flag,
+        endpoint,
+        "--duration",
+        f"{duration}",
+        "--out",
+        str(out),
+    ]
     if scenario is not None:
         cmd += ["--scenario", str(scenario)]
     if config is not None:
@@ -36,8 +55,16 @@ def _tail(path: Path, lines: int = 8) -> str:
     return "\n".join(text[-lines:]) or "(no output)"
 
 
-def run_demo(scenario_path: Path, scenario: Scenario, session: str, listen: str | None,
-             duration: float | None, out: Path, config: Path | None, console: Console) -> dict:
+def run_demo(
+    scenario_path: Path,
+    scenario: Scenario,
+    session: str,
+    listen: str | None,
+    duration: float | None,
+    out: Path,
+    config: Path | None,
+    console: Console,
+) -> dict:
     """Start both stations, wait for both, merge their reports into ``out/results.json``."""
     out.mkdir(parents=True, exist_ok=True)
     endpoint = listen or loopback_endpoint(free_tcp_port())
@@ -48,8 +75,15 @@ def run_demo(scenario_path: Path, scenario: Scenario, session: str, listen: str 
     console.print(f"demo: session {session}, student listens on {endpoint}, {duration:g} s")
     try:
         for role in ("student", "teacher"):
-            cmd = station_command(role, session, endpoint, duration, out,
-                                  scenario_path if role == "teacher" else None, config)
+            cmd = station_command(
+                role,
+                session,
+                endpoint,
+                duration,
+                out,
+                scenario_path if role == "teacher" else None,
+                config,
+            )
             with logs[role].open("w") as log:
                 procs[role] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
         _wait(procs, logs, console)
@@ -99,16 +133,57 @@ def print_summary(results: dict, console: Console) -> None:
     table.add_row("SR–TR x-y tracking RMSE", fmt(tele["xy_rmse_m"], " mm", 1e3))
     table.add_row("SR force vs operator RMSE", fmt(tele["force_rmse_n"], " N"))
     table.add_row("messages sent / received", f"{net['sent']} / {net['received']}")
-    table.add_row("lost / rejected / dup / late",
-                  f"{net['lost']} / {net['rejected']} / {net['duplicates']} / {net['late']}")
-    table.add_row("one-way delay mean / p99", f"{fmt(net['mean_delay_ms'], ' ms')} / "
-                  f"{fmt(net['p99_delay_ms'], ' ms')}")
+    table.add_row(
+        "lost / rejected / dup / late",
+        f"{net['lost']} / {net['rejected']} / {net['duplicates']} / {net['late']}",
+    )
+    table.add_row(
+        "one-way delay mean / p99",
+        f"{fmt(net['mean_delay_ms'], ' ms')} / {fmt(net['p99_delay_ms'], ' ms')}",
+    )
     for role in ("teacher", "student"):
         st = loop[role]
-        table.add_row(f"{role} ticks / on time / skipped",
-                      f"{st['ticks']} / {100 * st['on_time_fraction']:.1f}% / {st['skipped']}")
-        table.add_row(f"{role} tick p99 / max lag",
-                      f"{st['p99_tick_ms']:.3f} ms / {st['max_lag_ms']:.1f} ms")
+        table.add_row(
+            f"{role} ticks / on time / skipped",
+            f"{st['ticks']} / {100 * st['on_time_fraction']:.1f}% / {st['skipped']}",
+        )
+        table.add_row(
+            f"{role} tick p99 / max lag", f"{st['p99_tick_ms']:.3f} ms / {st['max_lag_ms']:.1f} ms"
+        )
     table.add_row("diverged", str(results["passivity"]["diverged"]))
     table.add_row("wall / simulated", f"{results['wall_s']:.1f} s / {results['sim_s']:.1f} s")
+    console.print(table)
+
+
+def print_bench(b: dict, console: Console) -> None:
+    table = Table(title="teleteach bench")
+    table.add_column("figure")
+    table.add_column("median", justify="right")
+    table.add_column("p99", justify="right")
+    table.add_row(
+        "floor: mj_step + Pinocchio terms (µs)",
+        f"{b['floor_us']['median']:.1f}",
+        f"{b['floor_us']['p99']:.1f}",
+    )
+    for role, st in b["station_tick_us"].items():
+        table.add_row(f"{role} tick (µs)", f"{st['median']:.1f}", f"{st['p99']:.1f}")
+        for name, sec in b["breakdown_by_station_us"][role].items():
+            table.add_row(f"  {name}", f"{sec['median']:.1f}", f"{sec['p99']:.1f}")
+    r = b["rtt_us"]
+    table.add_row(
+        "Zenoh RTT, project path (µs)",
+        f"{r['project']['median']:.0f}",
+        f"{r['project']['p99']:.0f}",
+    )
+    table.add_row(
+        "Zenoh RTT, bare (µs)", f"{r['bare_zenoh']['median']:.0f}", f"{r['bare_zenoh']['p99']:.0f}"
+    )
+    table.add_row("RTT ratio project / bare", f"{r['ratio']:.2f}", "")
+    table.add_row("in-process real-time factor", f"{b['inproc_realtime_factor']:.2f}", "")
+    d = b["deadline_misses"]
+    table.add_row(
+        "late ticks: stations / bare loops",
+        f"{100 * d['project']:.2f}% / {100 * d['bare_loop']:.2f}%",
+        "",
+    )
     console.print(table)

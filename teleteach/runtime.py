@@ -59,8 +59,9 @@ class StopFlag:
 
 
 @contextlib.contextmanager
-def realtime_os(priority: int):
-    """SCHED_FIFO for this thread and a zero CPU DMA latency request, each if permitted.
+def realtime_os(priority: int, low_latency: bool = False):
+    """SCHED_FIFO for this thread (if ``priority`` > 0) and a zero CPU DMA latency request (with
+    it, or alone if ``low_latency``), each if permitted.
 
     Yields what was granted: ``{"rt_priority": int, "cpu_dma_latency": bool}``.
     """
@@ -73,8 +74,10 @@ def realtime_os(priority: int):
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
             granted["rt_priority"] = priority
         except (PermissionError, OSError) as exc:
-            _log.info("real-time priority not granted (%s); running with the default scheduler",
-                      exc)
+            _log.info(
+                "real-time priority not granted (%s); running with the default scheduler", exc
+            )
+    if priority > 0 or low_latency:
         try:
             latency = open("/dev/cpu_dma_latency", "wb", buffering=0)  # noqa: SIM115
             latency.write(struct.pack("i", 0))

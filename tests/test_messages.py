@@ -30,15 +30,32 @@ NOW = 100.0  # receiver time, s
 
 
 def teacher(seq: int = 0, t: float = NOW - 0.01, **changes) -> TeacherState:
-    values = dict(seq=seq, t=t, x=np.array([0.45, 0.0, 0.1]), xd=np.array([0.1, -0.2, 0.0]),
-                  f_h=np.array([1.0, 2.0, -12.0]), e_in=0.5, e_out=0.25)
+    values = dict(
+        seq=seq,
+        t=t,
+        x=np.array([0.45, 0.0, 0.1]),
+        xd=np.array([0.1, -0.2, 0.0]),
+        f_h=np.array([1.0, 2.0, -12.0]),
+        e_in=0.5,
+        e_out=0.25,
+    )
     return TeacherState(**{**values, **changes})
 
 
 def student(seq: int = 0, t: float = NOW - 0.01, **changes) -> StudentState:
-    values = dict(seq=seq, t=t, x=np.array([0.45, 0.0, 0.1]), xd=np.array([0.1, -0.2, 0.0]),
-                  f_ext=np.array([0.0, 0.5, -12.0]), eta=0.3, x_ref=np.array([0.5, 0.0, 0.1]),
-                  f_ref=np.array([0.0, 0.0, -11.0]), omega=2.4, e_in=0.0, e_out=1.5)
+    values = dict(
+        seq=seq,
+        t=t,
+        x=np.array([0.45, 0.0, 0.1]),
+        xd=np.array([0.1, -0.2, 0.0]),
+        f_ext=np.array([0.0, 0.5, -12.0]),
+        eta=0.3,
+        x_ref=np.array([0.5, 0.0, 0.1]),
+        f_ref=np.array([0.0, 0.0, -11.0]),
+        omega=2.4,
+        e_in=0.0,
+        e_out=1.5,
+    )
     return StudentState(**{**values, **changes})
 
 
@@ -86,8 +103,21 @@ def test_wire_keys_are_the_field_names_plus_version_and_kind():
     data = raw_map(teacher())
     assert data["v"] == SCHEMA_VERSION and data["k"] == "teacher"
     assert set(data) == {"v", "k", "seq", "t", "x", "xd", "f_h", "e_in", "e_out"}
-    assert set(raw_map(student())) == {"v", "k", "seq", "t", "x", "xd", "f_ext", "eta", "x_ref",
-                                       "f_ref", "omega", "e_in", "e_out"}
+    assert set(raw_map(student())) == {
+        "v",
+        "k",
+        "seq",
+        "t",
+        "x",
+        "xd",
+        "f_ext",
+        "eta",
+        "x_ref",
+        "f_ref",
+        "omega",
+        "e_in",
+        "e_out",
+    }
 
 
 def test_ints_accepted_for_float_fields():
@@ -148,8 +178,9 @@ CONTENT_CASES = [
 ]
 
 
-@pytest.mark.parametrize(("case", "payload", "kind", "field"), CONTENT_CASES,
-                         ids=[c[0] for c in CONTENT_CASES])
+@pytest.mark.parametrize(
+    ("case", "payload", "kind", "field"), CONTENT_CASES, ids=[c[0] for c in CONTENT_CASES]
+)
 def test_decode_rejects(case, payload, kind, field):
     with pytest.raises(MessageError) as info:
         decode(payload, "student", LIMITS)
@@ -157,8 +188,9 @@ def test_decode_rejects(case, payload, kind, field):
     assert field in info.value.detail
 
 
-@pytest.mark.parametrize(("case", "payload", "kind", "field"), CONTENT_CASES,
-                         ids=[c[0] for c in CONTENT_CASES])
+@pytest.mark.parametrize(
+    ("case", "payload", "kind", "field"), CONTENT_CASES, ids=[c[0] for c in CONTENT_CASES]
+)
 def test_receiver_counts_one_rejection(case, payload, kind, field):
     rx = Receiver("student", LIMITS)
     assert_one_rejection(rx, payload, kind)
@@ -192,10 +224,19 @@ def test_limits_are_configurable():
     assert info.value.kind == "out_of_range"
 
 
-@pytest.mark.parametrize(("name", "value"), [
-    ("max_bytes", 0), ("max_bytes", 1.5), ("max_position_m", -1.0), ("max_force_n", math.inf),
-    ("max_omega_rad_s", "100"), ("max_age_s", 0.0), ("max_future_s", None), ("max_energy_j", True),
-])
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("max_bytes", 0),
+        ("max_bytes", 1.5),
+        ("max_position_m", -1.0),
+        ("max_force_n", math.inf),
+        ("max_omega_rad_s", "100"),
+        ("max_age_s", 0.0),
+        ("max_future_s", None),
+        ("max_energy_j", True),
+    ],
+)
 def test_limits_validated(name, value):
     with pytest.raises(ValueError, match=name):
         MessageLimits(**{name: value})
@@ -256,8 +297,17 @@ def test_stats_keys():
     rx.accept(GOOD, NOW)
     stats = rx.stats()
     assert stats["received"] == 2 and stats["accepted"] == 1 and stats["duplicates"] == 1
-    assert set(stats) == {"received", "accepted", "rejected", "duplicates", "reordered", "late",
-                          "mean_delay_ms", "p99_delay_ms", "counts"}
+    assert set(stats) == {
+        "received",
+        "accepted",
+        "rejected",
+        "duplicates",
+        "reordered",
+        "late",
+        "mean_delay_ms",
+        "p99_delay_ms",
+        "counts",
+    }
     assert set(stats["counts"]) == set(REJECTIONS)
 
 
@@ -349,16 +399,35 @@ def test_corrupted_valid_payloads_never_escape(data):
 
 
 ints = st.integers(-(2**63), 2**64 - 1)
-leaves = (st.none() | st.booleans() | ints | st.floats() | st.text(max_size=10)
-          | st.binary(max_size=10))
+leaves = (
+    st.none() | st.booleans() | ints | st.floats() | st.text(max_size=10) | st.binary(max_size=10)
+)
 values = st.recursive(
     leaves,
-    lambda children: st.lists(children, max_size=5)
-    | st.dictionaries(st.text(max_size=5) | ints, children, max_size=5),
+    lambda children: (
+        st.lists(children, max_size=5)
+        | st.dictionaries(st.text(max_size=5) | ints, children, max_size=5)
+    ),
     max_leaves=20,
 )
-keys = st.sampled_from(["v", "k", "seq", "t", "x", "xd", "f_h", "f_ext", "eta", "x_ref", "f_ref",
-                        "omega", "e_in", "e_out"]) | st.text(max_size=5)
+keys = st.sampled_from(
+    [
+        "v",
+        "k",
+        "seq",
+        "t",
+        "x",
+        "xd",
+        "f_h",
+        "f_ext",
+        "eta",
+        "x_ref",
+        "f_ref",
+        "omega",
+        "e_in",
+        "e_out",
+    ]
+) | st.text(max_size=5)
 
 
 @PROPS
@@ -406,11 +475,30 @@ def nonneg(bound: float):
 
 seqs = st.integers(0, 2**63 - 1)
 times = st.floats(-1e6, 1e6)
-teachers = st.builds(TeacherState, seq=seqs, t=times, x=vec(3.0), xd=vec(10.0), f_h=vec(1000.0),
-                     e_in=nonneg(1e9), e_out=nonneg(1e9))
-students = st.builds(StudentState, seq=seqs, t=times, x=vec(3.0), xd=vec(10.0),
-                     f_ext=vec(1000.0), eta=nonneg(1.0), x_ref=vec(3.0), f_ref=vec(1000.0),
-                     omega=nonneg(100.0), e_in=nonneg(1e9), e_out=nonneg(1e9))
+teachers = st.builds(
+    TeacherState,
+    seq=seqs,
+    t=times,
+    x=vec(3.0),
+    xd=vec(10.0),
+    f_h=vec(1000.0),
+    e_in=nonneg(1e9),
+    e_out=nonneg(1e9),
+)
+students = st.builds(
+    StudentState,
+    seq=seqs,
+    t=times,
+    x=vec(3.0),
+    xd=vec(10.0),
+    f_ext=vec(1000.0),
+    eta=nonneg(1.0),
+    x_ref=vec(3.0),
+    f_ref=vec(1000.0),
+    omega=nonneg(100.0),
+    e_in=nonneg(1e9),
+    e_out=nonneg(1e9),
+)
 
 
 @PROPS

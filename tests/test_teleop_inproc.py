@@ -28,8 +28,12 @@ def only_s1(paper):
             "center": list(paper.center),
             "skill": [
                 {
-                    "name": "S1", "omega": 2.4, "demo": 30.0, "hands_off": 5.0,
-                    "x": {"cos": [0.08]}, "y": {"sin": [-0.08]},
+                    "name": "S1",
+                    "omega": 2.4,
+                    "demo": 30.0,
+                    "hands_off": 5.0,
+                    "x": {"cos": [0.08]},
+                    "y": {"sin": [-0.08]},
                     "fz": {"mean": -12.0, "cos": [6.0]},
                 }
             ],
@@ -43,15 +47,22 @@ class Pair:
 
     def __init__(self, scenario, student_cfg=None, teacher_cfg=None, reference=None):
         self.bus = InprocBus()
-        self.teacher = TeacherStation(teacher_cfg or TeacherConfig(), scenario,
-                                      self.bus.end("teacher"))
-        self.student = StudentStation(student_cfg or StudentConfig(), self.bus.end("student"),
-                                      reference=reference)
+        self.teacher = TeacherStation(
+            teacher_cfg or TeacherConfig(), scenario, self.bus.end("teacher")
+        )
+        self.student = StudentStation(
+            student_cfg or StudentConfig(), self.bus.end("student"), reference=reference
+        )
         self.stats = [LoopStats(1000.0), LoopStats(1000.0)]
 
     def run(self, seconds, on_tick=None):
-        run_lockstep([self.teacher, self.student], self.bus.flush, int(round(seconds * 1000)),
-                     self.stats, on_tick)
+        run_lockstep(
+            [self.teacher, self.student],
+            self.bus.flush,
+            int(round(seconds * 1000)),
+            self.stats,
+            on_tick,
+        )
 
 
 @pytest.fixture(scope="module")
@@ -107,9 +118,21 @@ class CircleReference:
 
 def test_with_eta_one_the_teacher_follows_the_student(paper):
     scenario = parse_scenario(
-        {"name": "hands-off", "center": [0.45, 0.0],
-         "skill": [{"name": "idle", "omega": 1.0, "demo": 1.0, "hands_off": 10.0,
-                    "x": {}, "y": {}, "fz": {}}]},
+        {
+            "name": "hands-off",
+            "center": [0.45, 0.0],
+            "skill": [
+                {
+                    "name": "idle",
+                    "omega": 1.0,
+                    "demo": 1.0,
+                    "hands_off": 10.0,
+                    "x": {},
+                    "y": {},
+                    "fz": {},
+                }
+            ],
+        },
         "test",
     )
     centre = np.array([0.45, 0.0, 0.25])  # in free air above the table

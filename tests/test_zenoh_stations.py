@@ -32,10 +32,28 @@ class Proc:
 
     def __init__(self, role, session, endpoint, duration, out, extra=()):
         flag = "--listen" if role == "student" else "--connect"
-        cmd = [sys.executable, "-m", "teleteach", role, "--session", session, flag, endpoint,
-               "--duration", str(duration), "--out", str(out), *extra]
-        self.p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                  text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        cmd = [
+            sys.executable,
+            "-m",
+            "teleteach",
+            role,
+            "--session",
+            session,
+            flag,
+            endpoint,
+            "--duration",
+            str(duration),
+            "--out",
+            str(out),
+            *extra,
+        ]
+        self.p = subprocess.Popen(
+            cmd,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
         self.lines: queue.Queue[str] = queue.Queue()
         self.log: list[str] = []
         threading.Thread(target=self._read, daemon=True).start()
