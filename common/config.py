@@ -31,7 +31,7 @@ def load_toml(path: str | Path) -> dict:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
 
 
-def _coerce(value: Any, tp: Any, where: str) -> Any:
+def _coerce(value: Any, tp: Any, where: str, base: Any = None) -> Any:
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
         args = typing.get_args(tp)
@@ -49,7 +49,7 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a table, got {value!r}")
-        return from_dict(tp, value, where)
+        return from_dict(tp, value, where, base)
     if origin is tuple:
         args = typing.get_args(tp)
         if not isinstance(value, list | tuple):
@@ -82,10 +82,20 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
     raise ConfigError(f"{where}: unsupported field type {tp!r}")
 
 
-def from_dict(cls: type[T], data: dict, where: str = "") -> T:
-    """Build dataclass ``cls`` from ``data``; unknown keys and bad values raise ConfigError."""
+def _default_of(field: dataclasses.Field) -> Any:
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None
+
+
+def from_dict(cls: type[T], data: dict, where: str = "", base: T | None = None) -> T:
+    """Build dataclass ``cls`` from ``data`` on top of ``base`` (or the field defaults): a table
+    names only what it changes. Unknown keys and bad values raise ConfigError."""
     hints = typing.get_type_hints(cls)
-    fields = {f.name for f in dataclasses.fields(cls) if f.init}
+    by_name = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    fields = set(by_name)
     unknown = sorted(set(data) - fields)
     prefix = f"{where}." if where else ""
     if unknown:
@@ -93,10 +103,13 @@ def from_dict(cls: type[T], data: dict, where: str = "") -> T:
             f"{prefix}{unknown[0]}: unknown key; valid keys of {where or cls.__name__}: "
             + ", ".join(sorted(fields))
         )
-    kwargs = {k: _coerce(v, hints[k], f"{prefix}{k}") for k, v in data.items()}
+    kwargs = {}
+    for key, value in data.items():
+        nested = getattr(base, key) if base is not None else _default_of(by_name[key])
+        kwargs[key] = _coerce(value, hints[key], f"{prefix}{key}", nested)
     try:
-        return cls(**kwargs)
-    except ValueError as exc:
+        return dataclasses.replace(base, **kwargs) if base is not None else cls(**kwargs)
+    except (ValueError, TypeError) as exc:
         raise ConfigError(f"{where or cls.__name__}: {exc}") from None
 
 

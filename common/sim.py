@@ -7,6 +7,7 @@ site at the tool face, and on request a table with a soft sponge contact (SPEC Â
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -134,14 +135,23 @@ def build_model(panda: PandaConfig, scene: SceneConfig) -> mujoco.MjModel:
     sponge.solimp = list(scene.contact_solimp)
     sponge.rgba = [0.95, 0.85, 0.2, 1.0]
     if scene.table:
+        # The table: a box the robot's links collide with, and at its top surface a plane only
+        # the sponge collides with (plane-box is analytic: a third of the cost of box-box).
         table = spec.worldbody.add_geom()
         table.name = "table"
         table.type = mujoco.mjtGeom.mjGEOM_BOX
         table.size = list(_TABLE_HALF_M)
         table.pos = [scene.table_x_m, 0.0, scene.table_height_m - _TABLE_HALF_M[2]]
-        table.contype, table.conaffinity = 1, 3
-        table.condim = 1
+        table.contype, table.conaffinity = 0, 1
         table.rgba = [0.6, 0.5, 0.4, 1.0]
+        top = spec.worldbody.add_geom()
+        top.name = "table_top"
+        top.type = mujoco.mjtGeom.mjGEOM_PLANE
+        top.size = [_TABLE_HALF_M[0], _TABLE_HALF_M[1], 0.01]
+        top.pos = [scene.table_x_m, 0.0, scene.table_height_m]
+        top.contype, top.conaffinity = 0, 2
+        top.condim = 1
+        top.rgba = [0.0, 0.0, 0.0, 0.0]
     return spec.compile()
 
 
@@ -165,6 +175,8 @@ class PandaSim:
         self._qfrc_friction = np.zeros(self.model.nv)
         self._vel6 = np.zeros(6)
         self._f_friction = np.zeros(3)
+        self._pad_geom = self.model.geom("sponge").id
+        self._eps2 = scene.friction_v_eps_m_s**2
 
     @property
     def dt(self) -> float:
@@ -210,24 +222,21 @@ class PandaSim:
                 self._f_friction[:] = 0.0
                 self._qfrc_friction[:] = 0.0
             return
-        self._qfrc_friction[:] = 0.0
-        con = d.contact[: d.ncon]
-        mine = (self.model.geom_bodyid[con.geom1] == self._pad_body) | (
-            self.model.geom_bodyid[con.geom2] == self._pad_body
-        )
+        con = d.contact
+        mine = (con.geom == self._pad_geom).any(axis=1)
         normal = d.efc_force[con.efc_address[mine]]
-        n_total = float(normal.sum())
+        n_total = normal.sum()
+        self._qfrc_friction[:] = 0.0
         if n_total <= 0.0:
             self._f_friction[:] = 0.0
             return
-        point = (normal @ con.pos[mine]) / n_total
         mujoco.mj_objectVelocity(
             self.model, d, mujoco.mjtObj.mjOBJ_BODY, self._pad_body, self._vel6, 0
         )
         v_t = self._vel6[3:5]
-        eps = self.scene.friction_v_eps_m_s
-        self._f_friction[:2] = -self.scene.friction * n_total * v_t / np.sqrt(v_t @ v_t + eps * eps)
-        self._f_friction[2] = 0.0
+        scale = -self.scene.friction * n_total / math.sqrt(v_t @ v_t + self._eps2)
+        self._f_friction[:2] = scale * v_t
+        point = normal @ con.pos[mine] / n_total
         mujoco.mj_applyFT(
             self.model,
             d,

@@ -1,0 +1,116 @@
+"""The ``teleteach`` command line: help everywhere, clear errors, the demo end to end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from teleteach.cli import app
+
+runner = CliRunner()
+
+
+@pytest.mark.parametrize("command", [[], ["student"], ["teacher"], ["demo"], ["bench"]])
+def test_help_everywhere(command):
+    result = runner.invoke(app, [*command, "--help"])
+    assert result.exit_code == 0, result.output
+    assert "Usage" in result.output
+
+
+def test_bad_scenario_file_names_the_file_and_the_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        'name = "x"\ncenter = [0.45, 0.0]\n[[skill]]\nname = "S1"\nomega = -2.0\n'
+        "demo = 5.0\nhands_off = 1.0\nx = {}\ny = {}\nfz = {}\n"
+    )
+    result = runner.invoke(app, ["teacher", "--scenario", str(bad), "--listen", "tcp/127.0.0.1:1"])
+    assert result.exit_code == 2
+    assert "bad.toml" in result.output and "skill[0].omega" in result.output
+
+
+def test_bad_config_file_names_the_file_and_the_field(tmp_path):
+    bad = tmp_path / "cfg.toml"
+    bad.write_text("[student]\neta = 1.5\n")
+    result = runner.invoke(app, ["student", "--config", str(bad), "--listen", "tcp/127.0.0.1:1"])
+    assert result.exit_code == 2
+    assert "cfg.toml" in result.output and "eta" in result.output
+    bad.write_text("[student.teleop]\nstiffness = 10.0\n")
+    result = runner.invoke(app, ["student", "--config", str(bad), "--listen", "tcp/127.0.0.1:1"])
+    assert result.exit_code == 2
+    assert "teleop.stiffness" in result.output and "k_n_m" in result.output
+
+
+def test_bad_override_and_bad_endpoint_are_refused():
+    result = runner.invoke(app, ["student", "--set", "teleop.k_n_m=-5", "--listen", "tcp/x:1"])
+    assert result.exit_code == 2 and "k_n_m" in result.output
+    result = runner.invoke(app, ["student", "--listen", "not-an-endpoint"])
+    assert result.exit_code == 2 and "not-an-endpoint" in result.output
+
+
+def test_station_whose_peer_never_comes_exits_non_zero(tmp_path):
+    from common.netutil import free_tcp_port, loopback_endpoint
+
+    result = runner.invoke(
+        app,
+        [
+            "student",
+            "--listen",
+            loopback_endpoint(free_tcp_port()),
+            "--wait-peer",
+            "0.5",
+            "--session",
+            "lonely",
+        ],
+    )
+    assert result.exit_code == 2
+    assert "no teacher appeared" in result.output
+
+
+def run_cli(*args, timeout=180):
+    return subprocess.run(
+        [sys.executable, "-m", "teleteach", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.mark.integration
+def test_demo_runs_two_processes_and_writes_results(tmp_path):
+    out = tmp_path / "demo"
+    result = run_cli("demo", "--duration", "4", "--out", str(out))
+    assert result.returncode == 0, result.stderr + result.stdout
+    results = json.loads((out / "results.json").read_text())
+    for key in (
+        "scenario",
+        "transport",
+        "seed",
+        "netem",
+        "tdpa",
+        "skills",
+        "passivity",
+        "network",
+        "loop",
+        "wall_s",
+        "sim_s",
+    ):
+        assert key in results
+    assert results["scenario"] == "paper" and results["transport"] == "zenoh"
+    assert [s["name"] for s in results["skills"]] == ["S1", "S2", "S3", "S4", "S5"]
+    net = results["network"]
+    assert net["sent"] > 7000 and net["rejected"] == 0 and net["received"] > 0.95 * net["sent"]
+    assert results["loop"]["ticks"] == pytest.approx(8000, rel=0.01)
+    assert results["teleop"]["xy_rmse_m"] < 5e-3
+    assert not results["passivity"]["diverged"]
+    assert "SR–TR x-y tracking RMSE" in result.stdout  # the summary table
+
+
+@pytest.mark.integration
+def test_demo_exits_non_zero_with_the_reason_when_a_station_dies(tmp_path):
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text("[teacher]\nrender_gain = 7.0\n")  # only the teacher refuses it
+    result = run_cli("demo", "--duration", "3", "--out", str(tmp_path / "d"), "--config", str(cfg))
+    assert result.returncode != 0
+    text = result.stdout + result.stderr
+    assert "teacher station exited" in text and "render_gain" in text
