@@ -165,4 +165,7 @@ def test_killed_teacher_is_detected_the_student_holds_then_resumes(tmp_path):
     err = np.linalg.norm(x[resumed, :2] - trace["x_t"][resumed, :2], axis=1)
     assert resumed.sum() > 150
     assert np.sqrt(np.mean(err**2)) < 5e-3  # teleoperation resumed, no restart of the student
+    print(f"detected {1e3 * (t_lost - t_kill):.1f} ms after the kill; drift "
+          f"{1e3 * np.linalg.norm(x[hold] - x[hold][0], axis=1).max():.2f} mm; resumed x-y RMSE "
+          f"{1e3 * np.sqrt(np.mean(err**2)):.2f} mm")
     assert Path(out_t2 / "teacher.json").exists()
