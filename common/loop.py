@@ -64,25 +64,28 @@ class LoopStats:
         self.control_ticks = 0
         self.skipped = 0
         self.overruns = 0  # control ticks that started more than one period after their deadline
-        self.late_starts = 0  # same as overruns, kept for clarity of the on-time fraction
-        self.max_lag_ms = 0.0
+        self.max_lag_ms = 0.0  # simulated time behind wall time once the policy has acted
+        self.max_stall_ms = 0.0  # longest lateness found at a tick start (a stall suffered)
         self.wall_s = 0.0
         self._work = np.zeros(self._RESERVOIR)
         self._n_work = 0
 
     def record(self, lateness_s: float, work_s: float, period_s: float) -> None:
+        """A control tick that started ``lateness_s`` after its deadline."""
         self.ticks += 1
         self.control_ticks += 1
         if lateness_s > period_s:
             self.overruns += 1
         self.max_lag_ms = max(self.max_lag_ms, 1e3 * lateness_s)
+        self.max_stall_ms = max(self.max_stall_ms, 1e3 * lateness_s)
         self._work[self._n_work % self._RESERVOIR] = work_s
         self._n_work += 1
 
-    def record_skip(self, n: int, lateness_s: float) -> None:
+    def record_skip(self, n: int, stall_s: float) -> None:
+        """``n`` periods coasted through after a stall that left the loop ``stall_s`` late."""
         self.ticks += n
         self.skipped += n
-        self.max_lag_ms = max(self.max_lag_ms, 1e3 * lateness_s)
+        self.max_stall_ms = max(self.max_stall_ms, 1e3 * stall_s)
 
     def work_ms(self) -> np.ndarray:
         return 1e3 * self._work[: min(self._n_work, self._RESERVOIR)]
@@ -98,6 +101,7 @@ class LoopStats:
             "overruns": self.overruns,
             "on_time_fraction": on_time / self.ticks if self.ticks else 0.0,
             "max_lag_ms": self.max_lag_ms,
+            "max_stall_ms": self.max_stall_ms,
             "median_tick_ms": float(np.median(work)) if work.size else 0.0,
             "p99_tick_ms": float(np.percentile(work, 99)) if work.size else 0.0,
             "wall_s": self.wall_s,

@@ -148,7 +148,8 @@ def print_summary(results: dict, console: Console) -> None:
             f"{st['ticks']} / {100 * st['on_time_fraction']:.1f}% / {st['skipped']}",
         )
         table.add_row(
-            f"{role} tick p99 / max lag", f"{st['p99_tick_ms']:.3f} ms / {st['max_lag_ms']:.1f} ms"
+            f"{role} tick p99 / max lag / max stall",
+            f"{st['p99_tick_ms']:.3f} / {st['max_lag_ms']:.1f} / {st['max_stall_ms']:.1f} ms",
         )
     table.add_row("diverged", str(results["passivity"]["diverged"]))
     table.add_row("wall / simulated", f"{results['wall_s']:.1f} s / {results['sim_s']:.1f} s")

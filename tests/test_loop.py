@@ -82,6 +82,8 @@ def test_long_stalls_skip_control_ticks_and_keep_simulated_time_on_wall_time():
     # simulated time (ticks) equals the elapsed wall time: nothing lags behind afterwards
     assert loop.sim_time_s == pytest.approx(clock.now - t0, abs=2e-3)
     assert loop.lag_s() < 1e-3
+    assert s.max_stall_ms > 59.0  # the stall is reported as it was suffered ...
+    assert s.max_lag_ms < 1.1  # ... and simulated time was put back on wall time at once
     summary = s.summary()
     assert summary["on_time_fraction"] < 1.0
     assert summary["skipped"] == s.skipped

@@ -118,9 +118,12 @@ def test_each_station_keeps_its_rate(zenoh_run, role):
     # the world kept pace with the wall clock over the measured run
     assert abs(loop["ticks"] - loop["wall_s"] * loop["rate_hz"]) <= 0.005 * expected
     assert loop["on_time_fraction"] >= 0.95
-    # catch-up policy: beyond 10 ms of lag control ticks are skipped (counted), so simulated
-    # time never trails wall time by more than that plus one tick
+    # catch-up policy: beyond 10 ms of lag the missed control ticks are skipped (counted) and the
+    # world coasts through them, so simulated time never trails wall time by more than ~10 ms
+    # plus one tick once the process runs; a stall of the VM itself (tens of ms at times, SPEC
+    # §11) is reported as max_stall_ms, not hidden
     assert loop["max_lag_ms"] <= 20.0
+    assert loop["max_stall_ms"] >= loop["max_lag_ms"]
 
 
 def test_inproc_and_zenoh_give_the_same_tracking_figures(zenoh_run):
@@ -165,7 +168,9 @@ def test_killed_teacher_is_detected_the_student_holds_then_resumes(tmp_path):
     err = np.linalg.norm(x[resumed, :2] - trace["x_t"][resumed, :2], axis=1)
     assert resumed.sum() > 150
     assert np.sqrt(np.mean(err**2)) < 5e-3  # teleoperation resumed, no restart of the student
-    print(f"detected {1e3 * (t_lost - t_kill):.1f} ms after the kill; drift "
-          f"{1e3 * np.linalg.norm(x[hold] - x[hold][0], axis=1).max():.2f} mm; resumed x-y RMSE "
-          f"{1e3 * np.sqrt(np.mean(err**2)):.2f} mm")
+    print(
+        f"detected {1e3 * (t_lost - t_kill):.1f} ms after the kill; drift "
+        f"{1e3 * np.linalg.norm(x[hold] - x[hold][0], axis=1).max():.2f} mm; resumed x-y RMSE "
+        f"{1e3 * np.sqrt(np.mean(err**2)):.2f} mm"
+    )
     assert Path(out_t2 / "teacher.json").exists()
