@@ -14,12 +14,17 @@ from dataclasses import dataclass, field
 class LinkConfig:
     peer_timeout_ms: float = 100.0  # no valid message for this long: the peer is gone
     resume_ramp_s: float = 0.5  # when the peer is (back) there, couple to it over this time
+    # First-order hold: the peer's last position is carried forward to now with its velocity,
+    # for at most this long (the tick quantisation of a fast link; never a long delay).
+    foh_max_ms: float = 2.0
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.peer_timeout_ms <= 60_000.0:
             raise ValueError(
                 f"peer_timeout_ms must be in [1, 60000] ms, got {self.peer_timeout_ms}"
             )
+        if not 0.0 <= self.foh_max_ms <= 20.0:
+            raise ValueError(f"foh_max_ms must be in [0, 20] ms, got {self.foh_max_ms}")
         if not 0.0 <= self.resume_ramp_s <= 10.0:
             raise ValueError(f"resume_ramp_s must be in [0, 10] s, got {self.resume_ramp_s}")
 

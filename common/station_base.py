@@ -44,6 +44,7 @@ class PeerLink:
         self.sent = 0
         self.seq = 0
         self.coupled_since = float("inf")  # clock time the current presence began
+        self._foh_max_s = 1e-3 * link.foh_max_ms
 
     def poll(self) -> str | None:
         """Take every pending message; returns "present" / "lost" when presence changes."""
@@ -76,6 +77,12 @@ class PeerLink:
             return 1.0
         s = min(max((self.clock() - self.coupled_since) / ramp, 0.0), 1.0)
         return s * s * (3.0 - 2.0 * s)
+
+    def held_position(self, msg: Message) -> np.ndarray:
+        """The peer's position carried forward from its stamp to now with its velocity
+        (first-order hold), for at most ``foh_max_ms``."""
+        age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s)
+        return msg.x + age * msg.xd
 
     def publish(self, make: Callable[[int, float], Message]) -> None:
         self.transport.publish(encode(make(self.seq, self.clock())))

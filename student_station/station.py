@@ -99,7 +99,8 @@ class StudentStation:
         u_hold = hold_force(self.x_hold, x, xd, self.cfg.hold)
         w = link.coupling()
         if w > 0.0:
-            u_t = teleop_force(teacher.x, teacher.xd, teacher.f_h, x, xd, self.cfg.teleop)
+            x_t = link.held_position(teacher)
+            u_t = teleop_force(x_t, teacher.xd, teacher.f_h, x, xd, self.cfg.teleop)
             self.eta = self.autonomy.step(teacher.f_h, ref, x, self.f_ext, self.dt)
             Lambda = robot.dyn.Lambda
             u_ufic = impedance_force(

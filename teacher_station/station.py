@@ -100,7 +100,7 @@ class TeacherStation:
         if w > 0.0:
             u_remote = teacher_force(
                 student.eta,
-                student.x,
+                link.held_position(student),
                 student.xd,
                 student.f_ext,
                 x,

@@ -1,0 +1,191 @@
+"""The online learner of one station: motion and force, sample by sample (P1 §3.2-3.4, §6.1).
+
+Per tick: the oscillators track every dimension of x_s and f_ext,s; Ω is the minimum of the
+(half-period averaged) frequencies of the dimensions that really carry periodic content (P1 (10),
+SPEC §12); the phase advances at Ω; the DMP weights (motion) and the force weights are updated by
+RLS at each filtered sample's own, delayed phase; the DMP (P1 (9)) is integrated to give
+x_ref, ẋ_ref, ẍ_ref, and f_ref = γ_f(s) (P1 (17)).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from student_station.learner.afo import Oscillators
+from student_station.learner.basis import PeriodicBasis
+from student_station.learner.config import LearnerConfig
+from student_station.learner.dmp import dmp_acceleration, dmp_target
+from student_station.learner.rls import LocalRLS
+from student_station.learner.skill import Skill
+from student_station.learner.svf import StateVariableFilter
+
+N_MOTION = 3
+N_FORCE = 3
+GROUP = np.array([0] * N_MOTION + [1] * N_FORCE)  # 0: motion, 1: force
+TWO_PI = 2.0 * math.pi
+
+
+class LearnerOutput(NamedTuple):
+    """One tick of the learner (base frame, SI)."""
+
+    x_ref: np.ndarray  # (3,) DMP reference position
+    xd_ref: np.ndarray  # (3,)
+    xdd_ref: np.ndarray  # (3,)
+    f_ref: np.ndarray  # (3,) force reference (force applied to the environment)
+    Omega: float  # base frequency Ω, rad/s
+    omega: np.ndarray  # (6,) averaged ω of each oscillator: x, y, z, fx, fy, fz
+    active: np.ndarray  # (6,) bool: dimensions carrying periodic content
+    e_m: np.ndarray  # (3,) motion oscillators' error p − p̂ (m), for P1 (21)
+    e_f: np.ndarray  # (3,) force oscillators' error (N)
+    lambda_fg: np.ndarray  # (2,) forgetting factors, motion and force
+
+
+class _PhaseRate:
+    """Average rate of each input's unwrapped phase (see ``Oscillators.signal_phase``) over its
+    own last period: the frequency of the input, even where ω itself is biased or ripples
+    (harmonics in the signal with M = 1); a whole period also removes the ripple at θ and 2θ
+    (SPEC §12). Ring buffer, O(1) per tick.
+    """
+
+    def __init__(self, n: int, max_window: int) -> None:
+        self.L = max_window + 1
+        self.hist = np.zeros((n, self.L))
+        self.rows = np.arange(n)
+        self.i = 0
+        self.count = 0
+
+    def step(self, theta_u: np.ndarray, window: np.ndarray, dt: float) -> np.ndarray:
+        self.i = (self.i + 1) % self.L
+        self.hist[:, self.i] = theta_u
+        self.count += 1
+        w = np.minimum(np.minimum(window, self.L - 1), max(self.count - 1, 1))
+        back = (self.i - w) % self.L
+        return (theta_u - self.hist[self.rows, back]) / (w * dt)
+
+
+class SkillLearner:
+    """Learns a periodic motion and force profile online; see the module docstring."""
+
+    def __init__(self, cfg: LearnerConfig, dt: float) -> None:
+        self.cfg = cfg
+        self.dt = dt
+        self.afo = Oscillators(cfg.afo, GROUP, dt)
+        self.svf = StateVariableFilter(cfg.filter, N_MOTION + N_FORCE)
+        self.basis = PeriodicBasis(cfg.dmp)
+        self.rls = LocalRLS(cfg.dmp.n_basis, GROUP, cfg.rls.p0)
+        self.delay_s = cfg.filter.delay_s
+        max_window = int(math.ceil(TWO_PI / (cfg.afo.omega_min_rad_s * dt)))
+        self._phase_rate = _PhaseRate(N_MOTION + N_FORCE, max_window)
+        self.Omega = cfg.afo.omega0_rad_s
+        self.omega_bar = np.full(N_MOTION + N_FORCE, cfg.afo.omega0_rad_s)
+        self.active = np.zeros(N_MOTION + N_FORCE, dtype=bool)
+        self.s = 0.0  # canonical phase, ṡ = Ω
+        self.lead = -1  # the oscillator whose frequency is Ω, to which s is phase-locked
+        self._lead_offset = 0.0
+        self.x_ref = None  # DMP state, set at the first sample
+        self.xd_ref = np.zeros(N_MOTION)
+        self.xdd_ref = np.zeros(N_MOTION)
+        self.f_ref = np.zeros(N_FORCE)
+        self.rls_err2 = np.ones(2)  # low-passed squared relative RLS error, per group
+        self.target_ms = np.full(2, 1e-12)  # low-passed mean square of the RLS targets
+        self.lambda_fg = np.ones(2)
+        self._group_mask = [GROUP == 0, GROUP == 1]
+
+    # -- Ω from the oscillators ---------------------------------------------------------------
+    def _update_omega(self, gate: float) -> None:
+        afo, cfg = self.afo, self.cfg.afo
+        window = np.maximum(np.rint(TWO_PI / (afo.omega * self.dt)), 1).astype(int)
+        self.omega_bar = self._phase_rate.step(afo.signal_phase(), window, self.dt)
+        fitted = afo.amplitude()
+        signal = np.sqrt(2.0 * afo.amp2)
+        active = np.zeros(len(GROUP), dtype=bool)
+        for mask in self._group_mask:
+            thr = np.maximum(afo.floor[mask], cfg.active_ratio * fitted[mask].max())
+            thr_sig = np.maximum(afo.floor[mask], cfg.active_ratio * signal[mask].max())
+            active[mask] = (fitted[mask] >= thr) & (signal[mask] >= thr_sig)
+        self.active = active
+        if active.any() and gate > 0.0:  # P1 (10), over the dimensions that really move
+            candidates = np.where(active, self.omega_bar, np.inf)
+            lead = int(np.argmin(candidates))
+            Omega = max(float(candidates[lead]), cfg.omega_min_rad_s)
+            self.Omega += gate * (Omega - self.Omega)  # frozen with the rest at η = 1
+            if lead != self.lead:  # keep s continuous when another oscillator leads
+                self.lead = lead
+                self._lead_offset = afo.signal_phase()[lead] - self.s
+
+    # -- forgetting factor from the RLS error, P1 (27) ----------------------------------------
+    def _update_lambda(self, target: np.ndarray, fit: np.ndarray, gate: float) -> None:
+        rls = self.cfg.rls
+        rate = min(self.Omega * self.dt / (TWO_PI * rls.error_tau_periods), 1.0) * gate
+        err2 = (target - fit) ** 2
+        t2 = target * target
+        for g, mask in enumerate(self._group_mask):
+            self.target_ms[g] += rate * (t2[mask].mean() - self.target_ms[g])
+            rel = err2[mask].mean() / max(self.target_ms[g], 1e-12)
+            self.rls_err2[g] += rate * (rel - self.rls_err2[g])
+        if rls.fixed_k is not None:
+            k = np.full(2, rls.fixed_k)
+        else:
+            k_short, k_long = rls.k_periods
+            level = np.minimum(np.sqrt(self.rls_err2) / rls.error_large, 1.0)
+            k = k_long * (k_short / k_long) ** level  # log-interpolated memory
+        self.lambda_fg = 1.0 - self.Omega * self.dt / (TWO_PI * k)
+
+    # -- one tick --------------------------------------------------------------------------
+    def step(self, x: np.ndarray, f: np.ndarray, eta: float, dt: float) -> LearnerOutput:
+        """Learn from the measured position ``x`` and contact force ``f`` (3,) at autonomy
+        ``eta``; return the reference for this tick."""
+        cfg = self.cfg.dmp
+        gate = 1.0 - eta
+        p = np.concatenate((x, f))
+        self.afo.step(p, eta, dt)
+        self._update_omega(gate)
+        self.svf.step(p, dt)
+        Omega = self.Omega
+        # ṡ = Ω, with a slow lock (about two periods) onto the leading oscillator's phase, so
+        # that s cannot drift against the demonstration while Ω is still settling
+        lock = 0.0
+        if self.lead >= 0:
+            err = self.afo.signal_phase()[self.lead] - self._lead_offset - self.s
+            lock = (err + math.pi) % TWO_PI - math.pi
+        self.s = self.s + (Omega + Omega / (2.0 * TWO_PI) * lock * gate) * dt
+        if self.x_ref is None:
+            self.x_ref = np.array(x, dtype=float)
+        g = self.afo.alpha[:N_MOTION, 0]  # anchor x_g: the oscillators' offsets
+        # RLS targets at the filtered samples' own (delayed) phase, P1 (16)-(17)
+        xf, vf, af = self.svf.x, self.svf.v, self.svf.a
+        target = np.empty(N_MOTION + N_FORCE)
+        target[:N_MOTION] = dmp_target(xf[:N_MOTION], vf[:N_MOTION], af[:N_MOTION], g, Omega, cfg)
+        target[N_MOTION:] = xf[N_MOTION:]
+        psi_d = self.basis(self.s - Omega * self.delay_s)
+        fit = self.basis.forcing(self.rls.W, psi_d)
+        self._update_lambda(target, fit, gate)
+        self.rls.update(psi_d, target, self.lambda_fg, gate)
+        # reproduce at the current phase: DMP (9) and the force profile
+        gamma = self.basis.forcing(self.rls.W, self.basis(self.s))
+        self.xdd_ref = dmp_acceleration(self.x_ref, self.xd_ref, g, gamma[:N_MOTION], Omega, cfg)
+        self.xd_ref = self.xd_ref + dt * self.xdd_ref
+        self.x_ref = self.x_ref + dt * self.xd_ref
+        self.f_ref = gamma[N_MOTION:]
+        return LearnerOutput(
+            self.x_ref, self.xd_ref, self.xdd_ref, self.f_ref, Omega, self.omega_bar.copy(),
+            self.active.copy(), self.afo.err[:N_MOTION].copy(), self.afo.err[N_MOTION:].copy(),
+            self.lambda_fg.copy(),
+        )
+
+    # -- the learned skill ------------------------------------------------------------------
+    def skill(self) -> Skill:
+        """A frozen copy of what has been learned, playable by :class:`SkillPlayer`."""
+        return Skill(
+            omega=self.Omega,
+            anchor=self.afo.alpha[:N_MOTION, 0].copy(),
+            w_motion=self.rls.W[:N_MOTION].copy(),
+            w_force=self.rls.W[N_MOTION:].copy(),
+            phase=self.s,
+            x0=np.array(self.x_ref, dtype=float),
+            xd0=self.xd_ref.copy(),
+            dmp=self.cfg.dmp,
+        )

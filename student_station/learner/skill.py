@@ -1,0 +1,62 @@
+"""A learned skill (what a skill file holds) and its player, which reproduces the reference."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from student_station.learner.basis import PeriodicBasis
+from student_station.learner.config import DMPConfig
+from student_station.learner.dmp import dmp_acceleration
+
+
+@dataclass(frozen=True, eq=False)
+class Skill:
+    """Everything needed to reproduce a skill: Ω, anchor x_g, weights, the DMP parameters and
+    the phase and DMP state it starts from."""
+
+    omega: float  # Ω, rad/s
+    anchor: np.ndarray  # (3,) x_g, m
+    w_motion: np.ndarray  # (3, N)
+    w_force: np.ndarray  # (3, N)
+    phase: float  # s at the start of playback
+    x0: np.ndarray  # (3,) DMP state at the start
+    xd0: np.ndarray  # (3,)
+    dmp: DMPConfig
+
+    def __post_init__(self) -> None:
+        n = self.dmp.n_basis
+        for name, shape in (("anchor", (3,)), ("w_motion", (3, n)), ("w_force", (3, n)),
+                            ("x0", (3,)), ("xd0", (3,))):
+            value = getattr(self, name)
+            if value.shape != shape:
+                raise ValueError(f"skill {name} must have shape {shape}, got {value.shape}")
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"skill {name} has non-finite values")
+        if not (math.isfinite(self.omega) and self.omega > 0.0):
+            raise ValueError(f"skill omega must be > 0 rad/s, got {self.omega}")
+
+
+class SkillPlayer:
+    """Plays a :class:`Skill` back: ṡ = Ω, DMP (9) with the learned γ_m, f_ref = γ_f(s)."""
+
+    def __init__(self, skill: Skill) -> None:
+        self.skill = skill
+        self.basis = PeriodicBasis(skill.dmp)
+        self.W = np.vstack((skill.w_motion, skill.w_force))
+        self.s = skill.phase
+        self.x = skill.x0.copy()
+        self.xd = skill.xd0.copy()
+        self.xdd = np.zeros(3)
+
+    def step(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        sk = self.skill
+        Omega = sk.omega
+        self.s = (self.s + Omega * dt) % (2.0 * math.pi)
+        gamma = self.basis.forcing(self.W, self.basis(self.s))
+        self.xdd = dmp_acceleration(self.x, self.xd, sk.anchor, gamma[:3], Omega, cfg)
+        self.xd = self.xd + dt * self.xdd
+        self.x = self.x + dt * self.xd
+        return self.x, self.xd, self.xdd, gamma[3:]

@@ -1,0 +1,31 @@
+"""State-variable filter: a second-order low-pass whose states are x_f, ẋ_f and ẍ_f.
+
+Raw double differentiation of a noisy position amplifies noise about a thousandfold (SPEC §12);
+this filter gives smooth derivatives at the price of a group delay of about 2ζ/ω_c at low
+frequency, which the learner compensates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from student_station.learner.config import FilterConfig
+
+
+class StateVariableFilter:
+    def __init__(self, cfg: FilterConfig, n: int) -> None:
+        self.wc2 = cfg.omega_c_rad_s**2
+        self.two_zeta_wc = 2.0 * cfg.zeta * cfg.omega_c_rad_s
+        self.x = np.zeros(n)
+        self.v = np.zeros(n)
+        self.a = np.zeros(n)
+        self.started = False
+
+    def step(self, u: np.ndarray, dt: float) -> None:
+        """ẍ_f = ω_c² (u − x_f) − 2ζω_c ẋ_f, semi-implicit Euler."""
+        if not self.started:
+            self.x[:] = u
+            self.started = True
+        self.a[:] = self.wc2 * (u - self.x) - self.two_zeta_wc * self.v
+        self.v += dt * self.a
+        self.x += dt * self.v
