@@ -183,6 +183,48 @@ def demo(
 
 
 @app.command()
+def learn(
+    recording: Annotated[Path, typer.Argument(help="CSV with header t,x,y,z,fx,fy,fz (s, m, N).")],
+    out: Annotated[Path, typer.Option(help="Skill file to write (msgpack).")] = Path(
+        "skill.msgpack"
+    ),
+    report: Annotated[Path | None, typer.Option(help="Report JSON to write.")] = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+) -> None:
+    """Learn a periodic skill offline from a recorded demonstration (SPEC §7)."""
+    import json
+
+    from rich.progress import Progress
+
+    from student_station.learner import LearnerConfig
+    from student_station.skill_file import save_skill
+    from teleteach.learn import learn as learn_offline
+    from teleteach.learn import read_recording
+
+    try:
+        cfg = load_config(LearnerConfig, config, "learner", set_ or ())
+        t, x, f = read_recording(recording)
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("learning", total=1)
+
+            def progress(done, total):
+                bar.update(task, completed=done, total=total)
+
+            skill, rep = learn_offline(t, x, f, cfg, progress=progress, source=str(recording))
+    except TeleteachError as exc:
+        raise _fail(exc) from None
+    save_skill(out, skill, {"source": str(recording), **rep})
+    if report is not None:
+        report.write_text(json.dumps(rep, indent=2))
+    Console().print(
+        f"learned Ω = {rep['omega_learned']:.4f} rad/s (settled within 1% after "
+        f"{rep['t_converged_s']:.1f} s); reproduction RMSE over the last two periods: motion "
+        f"{1e3 * rep['motion_rmse_m']:.2f} mm, force {rep['force_rmse_n']:.3f} N; skill: {out}"
+    )
+
+
+@app.command()
 def bench(
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     quick: Annotated[bool, typer.Option(help="Shorter runs (a smoke test of the bench).")] = False,

@@ -80,7 +80,7 @@ class Oscillators:
         n = len(e)
         self.drive = np.minimum(2.0 * np.hypot(fund[:n], fund[n:]) / cfg.error_full, 1.0)
         locked = np.where(self.locked, self.drive < cfg.unlock_drive, self.drive < cfg.lock_drive)
-        if not np.array_equal(locked, self.locked):
+        if eta < 1.0 and not np.array_equal(locked, self.locked):  # frozen at η = 1
             self.locked = locked
             self.terms = self._base[None, :] | locked[:, None]
             self.alpha *= self.terms  # an unlocked oscillator drops its extra harmonics

@@ -31,8 +31,8 @@ class AFOConfig:
     mu_range: tuple[float, float] = (0.08, 0.8)  # μ per rad
     # ν of (23) relative to ν of (22). P1 uses one ν for both; as a phase-locked loop that is
     # underdamped once ν falls to its floor (ζ ≈ √(ν/2)/2 ≈ 0.2: ω swings ±4% over two periods),
-    # a tenth of it on ω gives ζ ≈ 0.7.
-    omega_gain: float = 0.1
+    # a quarter of it on ω damps the loop (ζ ≈ 0.45) and keeps the pull-in fast.
+    omega_gain: float = 0.25
     omega0_rad_s: float = 2.0  # initial ω of every oscillator
     omega_min_rad_s: float = 1.0  # lower bound (P1: Ω is a denominator in (9), (16))
     omega_max_rad_s: float = 20.0
@@ -93,7 +93,7 @@ class RLSConfig:
 
     p0: float = 1.0  # P(0)
     k_periods: tuple[float, float] = (0.5, 8.0)  # memory at large / small error
-    error_large: float = 0.3  # relative RLS error at which memory is shortest
+    error_large: float = 0.15  # relative RLS error at which memory is shortest
     error_tau_periods: float = 0.5  # low-pass of that error
     fixed_k: float | None = None  # set to freeze the memory (e.g. 8: long memory only)
 

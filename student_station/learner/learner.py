@@ -171,8 +171,15 @@ class SkillLearner:
         self.x_ref = self.x_ref + dt * self.xd_ref
         self.f_ref = gamma[N_MOTION:]
         return LearnerOutput(
-            self.x_ref, self.xd_ref, self.xdd_ref, self.f_ref, Omega, self.omega_bar.copy(),
-            self.active.copy(), self.afo.err[:N_MOTION].copy(), self.afo.err[N_MOTION:].copy(),
+            self.x_ref,
+            self.xd_ref,
+            self.xdd_ref,
+            self.f_ref,
+            Omega,
+            self.omega_bar.copy(),
+            self.active.copy(),
+            self.afo.err[:N_MOTION].copy(),
+            self.afo.err[N_MOTION:].copy(),
             self.lambda_fg.copy(),
         )
 

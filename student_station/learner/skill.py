@@ -28,8 +28,13 @@ class Skill:
 
     def __post_init__(self) -> None:
         n = self.dmp.n_basis
-        for name, shape in (("anchor", (3,)), ("w_motion", (3, n)), ("w_force", (3, n)),
-                            ("x0", (3,)), ("xd0", (3,))):
+        for name, shape in (
+            ("anchor", (3,)),
+            ("w_motion", (3, n)),
+            ("w_force", (3, n)),
+            ("x0", (3,)),
+            ("xd0", (3,)),
+        ):
             value = getattr(self, name)
             if value.shape != shape:
                 raise ValueError(f"skill {name} must have shape {shape}, got {value.shape}")
@@ -56,7 +61,7 @@ class SkillPlayer:
         Omega = sk.omega
         self.s = (self.s + Omega * dt) % (2.0 * math.pi)
         gamma = self.basis.forcing(self.W, self.basis(self.s))
-        self.xdd = dmp_acceleration(self.x, self.xd, sk.anchor, gamma[:3], Omega, cfg)
+        self.xdd = dmp_acceleration(self.x, self.xd, sk.anchor, gamma[:3], Omega, sk.dmp)
         self.xd = self.xd + dt * self.xdd
         self.x = self.x + dt * self.xd
         return self.x, self.xd, self.xdd, gamma[3:]
