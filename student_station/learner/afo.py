@@ -48,8 +48,13 @@ class Oscillators:
         self.err = np.zeros(n)  # p − p̂
         self.drive = np.ones(n)  # in [0, 1]: how far from locked and fitted
         max_window = int(math.ceil(2 * math.pi / (cfg.omega_min_rad_s * dt)))
-        self._fund = PeriodMean(2 * n, max_window)
-        self._mean = PeriodMean(n, max_window)
+        # one ring of per-period means for: e_n sin θ, e_n cos θ (the drive), p (the offset),
+        # and the rate of the signal phase (the frequency); each lags one tick
+        self._means = PeriodMean(4 * n, max_window)
+        self._avg = np.zeros(4 * n)
+        self._fund_in = np.zeros(4 * n)
+        self.rate = np.full(n, cfg.omega0_rad_s)  # per-period frequency of each input
+        self._n = n
         self.amp2 = np.zeros(n)  # low-passed squared deviation from the offset
         self.floor = np.asarray(cfg.amplitude_floor)[self.group]
 
@@ -59,11 +64,12 @@ class Oscillators:
 
     def step(self, p: np.ndarray, eta: float, dt: float) -> np.ndarray:
         """Advance by ``dt`` on input ``p`` with learning gated by (1 − η); returns p̂."""
-        cfg = self.cfg
-        window = np.maximum(np.rint(2.0 * math.pi / (self.omega * dt)), 1.0).astype(int)
-        offset = self._mean.step(p, window)
+        cfg, n = self.cfg, self._n
+        avg = self._avg
+        if self._means.count == 0:
+            avg[2 * n : 3 * n] = p
         if eta < 1.0:  # frozen with the rest at η = 1
-            self.alpha[:, 0] += (1.0 - eta) * (offset - self.alpha[:, 0])
+            self.alpha[:, 0] += (1.0 - eta) * (avg[2 * n : 3 * n] - self.alpha[:, 0])
         kt = self.k[None, :] * self.theta[:, None]
         cos_kt, sin_kt = np.cos(kt) * self.terms, np.sin(kt) * self.terms
         p_hat = (self.alpha * cos_kt + self.beta * sin_kt).sum(axis=1)  # (25)
@@ -75,10 +81,8 @@ class Oscillators:
         self.amp2 += a_rate * (dev * dev - self.amp2)
         scale = np.maximum(np.sqrt(2.0 * self.amp2), self.floor)
         e_n = e / scale
-        sin_t, cos_t = sin_kt[:, 1], cos_kt[:, 1]
-        fund = self._fund.step(np.concatenate((e_n * sin_t, e_n * cos_t)), np.tile(window, 2))
-        n = len(e)
-        self.drive = np.minimum(2.0 * np.hypot(fund[:n], fund[n:]) / cfg.error_full, 1.0)
+        sin_t = sin_kt[:, 1]
+        self.drive = np.minimum(2.0 * np.hypot(avg[:n], avg[n : 2 * n]) / cfg.error_full, 1.0)
         locked = np.where(self.locked, self.drive < cfg.unlock_drive, self.drive < cfg.lock_drive)
         if eta < 1.0 and not np.array_equal(locked, self.locked):  # frozen at η = 1
             self.locked = locked
@@ -102,7 +106,16 @@ class Oscillators:
         self.beta[:, 1:] += ge * sin_kt[:, 1:]
         self.theta %= 2.0 * math.pi
         phi = np.arctan2(self.beta[:, 1], self.alpha[:, 1])
-        self.phi_u += (phi - self.phi_u + math.pi) % (2.0 * math.pi) - math.pi
+        dphi = (phi - self.phi_u + math.pi) % (2.0 * math.pi) - math.pi
+        self.phi_u += dphi
+        inp = self._fund_in
+        inp[:n] = e_n * sin_t
+        inp[n : 2 * n] = e_n * cos_kt[:, 1]
+        inp[2 * n : 3 * n] = p
+        inp[3 * n :] = (dtheta - dphi) / dt
+        window = np.maximum(np.rint(2.0 * math.pi / (self.omega * dt)), 1.0).astype(int)
+        self._avg = self._means.step(inp, np.tile(window, 4))
+        self.rate = self._avg[3 * n :]
         return p_hat
 
     def signal_phase(self) -> np.ndarray:

@@ -43,29 +43,6 @@ class LearnerOutput(NamedTuple):
     lambda_fg: np.ndarray  # (2,) forgetting factors, motion and force
 
 
-class _PhaseRate:
-    """Average rate of each input's unwrapped phase (see ``Oscillators.signal_phase``) over its
-    own last period: the frequency of the input, even where ω itself is biased or ripples
-    (harmonics in the signal with M = 1); a whole period also removes the ripple at θ and 2θ
-    (SPEC §12). Ring buffer, O(1) per tick.
-    """
-
-    def __init__(self, n: int, max_window: int) -> None:
-        self.L = max_window + 1
-        self.hist = np.zeros((n, self.L))
-        self.rows = np.arange(n)
-        self.i = 0
-        self.count = 0
-
-    def step(self, theta_u: np.ndarray, window: np.ndarray, dt: float) -> np.ndarray:
-        self.i = (self.i + 1) % self.L
-        self.hist[:, self.i] = theta_u
-        self.count += 1
-        w = np.minimum(np.minimum(window, self.L - 1), max(self.count - 1, 1))
-        back = (self.i - w) % self.L
-        return (theta_u - self.hist[self.rows, back]) / (w * dt)
-
-
 class SkillLearner:
     """Learns a periodic motion and force profile online; see the module docstring."""
 
@@ -77,8 +54,6 @@ class SkillLearner:
         self.basis = PeriodicBasis(cfg.dmp)
         self.rls = LocalRLS(cfg.dmp.n_basis, GROUP, cfg.rls.p0)
         self.delay_s = cfg.filter.delay_s
-        max_window = int(math.ceil(TWO_PI / (cfg.afo.omega_min_rad_s * dt)))
-        self._phase_rate = _PhaseRate(N_MOTION + N_FORCE, max_window)
         self.Omega = cfg.afo.omega0_rad_s
         self.omega_bar = np.full(N_MOTION + N_FORCE, cfg.afo.omega0_rad_s)
         self.active = np.zeros(N_MOTION + N_FORCE, dtype=bool)
@@ -92,20 +67,19 @@ class SkillLearner:
         self.rls_err2 = np.ones(2)  # low-passed squared relative RLS error, per group
         self.target_ms = np.full(2, 1e-12)  # low-passed mean square of the RLS targets
         self.lambda_fg = np.ones(2)
-        self._group_mask = [GROUP == 0, GROUP == 1]
 
     # -- Ω from the oscillators ---------------------------------------------------------------
     def _update_omega(self, gate: float) -> None:
         afo, cfg = self.afo, self.cfg.afo
-        window = np.maximum(np.rint(TWO_PI / (afo.omega * self.dt)), 1).astype(int)
-        self.omega_bar = self._phase_rate.step(afo.signal_phase(), window, self.dt)
-        fitted = afo.amplitude()
-        signal = np.sqrt(2.0 * afo.amp2)
-        active = np.zeros(len(GROUP), dtype=bool)
-        for mask in self._group_mask:
-            thr = np.maximum(afo.floor[mask], cfg.active_ratio * fitted[mask].max())
-            thr_sig = np.maximum(afo.floor[mask], cfg.active_ratio * signal[mask].max())
-            active[mask] = (fitted[mask] >= thr) & (signal[mask] >= thr_sig)
+        # the frequency of each input: the per-period rate of its signal phase (θ − φ), right
+        # even where ω is biased or ripples; a whole period also removes the θ, 2θ ripple
+        self.omega_bar = afo.rate
+        fitted = afo.amplitude().reshape(2, 3)  # rows: motion, force
+        signal = np.sqrt(2.0 * afo.amp2).reshape(2, 3)
+        floor = afo.floor.reshape(2, 3)
+        thr = np.maximum(floor, cfg.active_ratio * fitted.max(axis=1, keepdims=True))
+        thr_sig = np.maximum(floor, cfg.active_ratio * signal.max(axis=1, keepdims=True))
+        active = ((fitted >= thr) & (signal >= thr_sig)).ravel()
         self.active = active
         if active.any() and gate > 0.0:  # P1 (10), over the dimensions that really move
             candidates = np.where(active, self.omega_bar, np.inf)
@@ -120,12 +94,11 @@ class SkillLearner:
     def _update_lambda(self, target: np.ndarray, fit: np.ndarray, gate: float) -> None:
         rls = self.cfg.rls
         rate = min(self.Omega * self.dt / (TWO_PI * rls.error_tau_periods), 1.0) * gate
-        err2 = (target - fit) ** 2
-        t2 = target * target
-        for g, mask in enumerate(self._group_mask):
-            self.target_ms[g] += rate * (t2[mask].mean() - self.target_ms[g])
-            rel = err2[mask].mean() / max(self.target_ms[g], 1e-12)
-            self.rls_err2[g] += rate * (rel - self.rls_err2[g])
+        err2 = ((target - fit) ** 2).reshape(2, 3).mean(axis=1)  # per group
+        t2 = (target * target).reshape(2, 3).mean(axis=1)
+        self.target_ms += rate * (t2 - self.target_ms)
+        rel = err2 / np.maximum(self.target_ms, 1e-12)
+        self.rls_err2 += rate * (rel - self.rls_err2)
         if rls.fixed_k is not None:
             k = np.full(2, rls.fixed_k)
         else:
