@@ -9,6 +9,7 @@ from common.messages import MessageLimits
 from common.panda import PandaConfig
 from common.sim import SceneConfig
 from common.task_control import Gains, PostureConfig
+from student_station.learner import LearnerConfig
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,10 @@ class SensingConfig:
 @dataclass(frozen=True)
 class StudentConfig:
     eta: float = 0.0  # fixed autonomy level until the autonomy law (P1 (18)-(21)) is used
+    # Run the online learner as the reference source (else hold the start pose). Off by default
+    # until the autonomy law uses it: it costs ~135 µs a tick (see teleteach bench).
+    learn: bool = False
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
     start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table
     teleop: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_t,s, D_t,s of P1 (8)
     impedance: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_s, D_s of P1 (6)

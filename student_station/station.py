@@ -20,10 +20,12 @@ from common.trace import Trace
 from common.transport import Transport
 from student_station.config import StudentConfig
 from student_station.controller import blend, hold_force, impedance_force, teleop_force
+from student_station.learning import LearnerReference
 from student_station.reference import (
     AutonomySource,
     FixedAutonomy,
     HoldReference,
+    Reference,
     ReferenceSource,
 )
 
@@ -51,14 +53,17 @@ class StudentStation:
         self.clock = clock if clock is not None else self.sim_time
         self.timer = SectionTimer(SECTIONS)
         self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
-        self.reference = reference if reference is not None else HoldReference()
+        if reference is None:
+            reference = LearnerReference(cfg.learner, self.dt) if cfg.learn else HoldReference()
+        self.reference = reference
         self.autonomy = autonomy if autonomy is not None else FixedAutonomy(cfg.eta)
         self.rng = np.random.default_rng(cfg.sensing.seed)
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(cfg.start_xyz))
         self.f_ext = np.zeros(3)
         self.eta = float(cfg.eta)
-        self._ref = self.reference.step(self.robot.x, self.robot.xd, self.f_ext, self.eta, 0.0)
+        self._ref = self._hold_reference()
+        self.bad_references = 0  # ticks whose reference was not finite (replaced by a hold)
         self._sq = np.zeros(2)  # teleoperation tracking: Σ xy error², Σ force error²
         self._n_sq = 0
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
@@ -73,6 +78,9 @@ class StudentStation:
                 "present": 1,
                 "coupling": 1,
                 "eta": 1,
+                "omega": 1,
+                "x_ref": 3,
+                "f_ref": 3,
             },
             every,
             trace_capacity,
@@ -94,7 +102,11 @@ class StudentStation:
             self.x_hold = robot.x.copy()
         teacher = link.last if link.present else TEACHER_IDLE
         x, xd = robot.x, robot.xd
-        ref = self.reference.step(x, xd, self.f_ext, self.eta, self.dt)
+        # nothing is demonstrated while the teacher is away: learning is frozen (η = 1 for it)
+        ref = self.reference.step(x, xd, self.f_ext, self.eta if link.present else 1.0, self.dt)
+        if not all(np.isfinite(v).all() for v in ref):  # never let it reach the controller
+            self.bad_references += 1
+            ref = self._hold_reference()
         self._ref = ref
         u_hold = hold_force(self.x_hold, x, xd, self.cfg.hold)
         w = link.coupling()
@@ -135,12 +147,19 @@ class StudentStation:
                 present=float(link.present),
                 coupling=w,
                 eta=self.eta,
+                omega=ref.omega,
+                x_ref=ref.x_ref,
+                f_ref=ref.f_ref,
             )
         timer.lap(LOGGING)
         robot.step()
         timer.lap(PHYSICS)
         timer.end()
         self.k += 1
+
+    def _hold_reference(self) -> Reference:
+        zero = np.zeros(3)
+        return Reference(self.robot.x.copy(), zero, zero, zero, 0.0)
 
     def coast(self, n: int) -> None:
         self.robot.coast(n)
@@ -179,6 +198,7 @@ class StudentStation:
             "sim_s": self.sim_time(),
             "network": self.link.stats(),
             "bounds": self.divergence.summary(),
+            "bad_references": self.bad_references,
             "sections_us": self.timer.summary_us(),
             "teleop": {
                 "xy_rmse_m": rms(self._sq[0], self._n_sq),

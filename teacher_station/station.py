@@ -52,6 +52,7 @@ class TeacherStation:
         self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
         self.operator = ScriptedOperator(scenario, cfg.operator)
         self.scenario_t0: float | None = None  # sim time the scenario started (student seen)
+        self.scenario_t0_clock: float | None = None  # the same instant on the station clock
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(start))
         self.f_h = np.zeros(3)
@@ -88,6 +89,7 @@ class TeacherStation:
         timer.lap(MESSAGING)
         if event == "present" and self.scenario_t0 is None:
             self.scenario_t0 = self.sim_time()
+            self.scenario_t0_clock = self.clock()
         if event == "lost":
             self.x_hold = robot.x.copy()
         x, xd = robot.x, robot.xd
@@ -149,6 +151,7 @@ class TeacherStation:
             "role": self.role,
             "sim_s": self.sim_time(),
             "scenario_t0_s": self.scenario_t0,
+            "scenario_t0_clock": self.scenario_t0_clock,
             "network": self.link.stats(),
             "bounds": self.divergence.summary(),
             "sections_us": self.timer.summary_us(),

@@ -181,8 +181,12 @@ def deadline_misses(scenario_path, seconds: float) -> dict:
 
 def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=None) -> dict:
     """Every benchmark, in one process run. ``quick`` shortens each (for tests)."""
+    from teleteach.bench_learner import learner_quality, learner_tick_us
+
     steps = [
         ("floor_us", lambda: floor_us(1000 if quick else 5000)),
+        ("learner_tick_us", lambda: learner_tick_us(1.0 if quick else 10.0)),
+        ("learner_quality", lambda: learner_quality(periods=4 if quick else 10)),
         ("stations", lambda: stations_inproc(scenario, 1.0 if quick else 10.0)),
         ("rtt_us", lambda: rtt(200 if quick else 2000)),
         ("deadline_misses", lambda: deadline_misses(scenario_path, 2.0 if quick else 10.0)),

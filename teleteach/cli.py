@@ -240,7 +240,7 @@ def bench(
     scn_path = scenario or default_scenario_path()
     scn = load_scenario(scn_path)
     with Progress(console=console, transient=True) as progress:
-        task = progress.add_task("bench", total=4)
+        task = progress.add_task("bench", total=6)
 
         def step(name):
             progress.update(task, advance=1, description=name)

@@ -170,6 +170,16 @@ def print_bench(b: dict, console: Console) -> None:
         table.add_row(f"{role} tick (µs)", f"{st['median']:.1f}", f"{st['p99']:.1f}")
         for name, sec in b["breakdown_by_station_us"][role].items():
             table.add_row(f"  {name}", f"{sec['median']:.1f}", f"{sec['p99']:.1f}")
+    lt, lq = b["learner_tick_us"], b["learner_quality"]
+    table.add_row(
+        "learner tick, 3 motion + 3 force, N=50 (µs)", f"{lt['median']:.1f}", f"{lt['p99']:.1f}"
+    )
+    theirs = lq["pydmps_rmse_mm"]
+    table.add_row(
+        "circle reproduction RMSE: teleteach / pydmps batch (mm)",
+        f"{lq['teleteach_rmse_mm']:.2f} / " + ("—" if theirs is None else f"{theirs:.2f}"),
+        "",
+    )
     r = b["rtt_us"]
     table.add_row(
         "Zenoh RTT, project path (µs)",

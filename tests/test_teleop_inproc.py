@@ -212,3 +212,17 @@ def test_student_holds_its_pose_while_no_teacher_ever_appears():
         student.tick()
     assert not student.link.present
     assert np.linalg.norm(student.robot.x - x0) < 1e-3
+
+
+def test_the_student_learns_the_teleoperated_skill_online(paper):
+    """The learner wired as the student's reference: from the SR's own motion and contact force
+    under teleoperation (η = 0) it finds S1's frequency and plays its circle and force."""
+    run = run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(learn=True), 14.0)
+    tr = run.student.trace.arrays()
+    late = tr["t"] > 10.0
+    assert np.abs(tr["omega"][late] / 2.4 - 1.0).max() < 0.03
+    r = np.linalg.norm(tr["x_ref"][late, :2] - np.array([0.45, 0.0]), axis=1)
+    assert abs(r.mean() - 0.08) < 0.01  # the reference draws the demonstrated circle
+    f = tr["f_ref"][late, 2]
+    assert -14.0 < f.mean() < -10.0 and np.ptp(f) > 8.0  # and presses with its force profile
+    assert run.student.report()["bad_references"] == 0

@@ -1,0 +1,24 @@
+"""The online learner as the student's reference source (the seam of ``reference.py``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from student_station.learner import LearnerConfig, SkillLearner
+from student_station.reference import Reference
+
+
+class LearnerReference:
+    """Learns from the student's own motion and contact force while η < 1 and plays the learned
+    skill as the autonomous reference (P1 §3.2)."""
+
+    def __init__(self, cfg: LearnerConfig, dt: float) -> None:
+        self.learner = SkillLearner(cfg, dt)
+        self.last = None
+
+    def step(
+        self, x: np.ndarray, xd: np.ndarray, f_ext: np.ndarray, eta: float, dt: float
+    ) -> Reference:
+        out = self.learner.step(x, f_ext, eta, dt)
+        self.last = out
+        return Reference(out.x_ref, out.xd_ref, out.xdd_ref, out.f_ref, out.Omega)

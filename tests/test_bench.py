@@ -1,0 +1,41 @@
+"""``teleteach bench --json`` reports every figure of SPEC §13 it promises (not their values:
+tests never assert wall-clock times)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+@pytest.mark.integration
+def test_bench_reports_its_figures():
+    out = subprocess.run(
+        [sys.executable, "-m", "teleteach", "bench", "--json", "--quick"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert out.returncode == 0, out.stderr
+    b = json.loads(out.stdout)
+    for key in ("floor_us", "learner_tick_us"):
+        assert b[key]["median"] > 0 and b[key]["p99"] >= b[key]["median"]
+    for role in ("teacher", "student"):
+        assert b["station_tick_us"][role]["median"] > 0
+        assert set(b["breakdown_by_station_us"][role]) == {
+            "physics",
+            "dynamics",
+            "control",
+            "messaging",
+            "logging",
+        }
+    assert set(b["breakdown_us"]) >= {"physics", "dynamics", "control", "messaging"}
+    assert b["rtt_us"]["ratio"] > 0 and b["rtt_us"]["bare_zenoh"]["median"] > 0
+    assert b["inproc_realtime_factor"] > 0
+    assert 0.0 <= b["deadline_misses"]["project"] <= 1.0
+    assert 0.0 <= b["deadline_misses"]["bare_loop"] <= 1.0
+    q = b["learner_quality"]
+    assert q["teleteach_rmse_mm"] > 0
+    assert abs(q["teleteach_omega_rad_s"] / q["omega_rad_s"] - 1.0) < 0.02
