@@ -151,7 +151,3 @@ def load_config(cls: type[T], path: str | Path | None, section: str, overrides=(
         return from_dict(cls, data, section)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
-
-
-def replace(cfg: T, **changes: Any) -> T:
-    return dataclasses.replace(cfg, **changes)

@@ -167,7 +167,6 @@ class PandaSim:
         self._dofs = np.array([self.model.joint(n).dofadr[0] for n in ARM_JOINTS])
         if not np.array_equal(self._dofs, np.arange(7)):
             raise RuntimeError(f"arm joints are not the first 7 dofs: {self._dofs}")
-        self.tau_applied = np.zeros(7)
         self._flange_body = self.model.body(FLANGE).id
         self._pad_body = self.model.body("sponge").id
         self._zero3 = np.zeros(3)
@@ -191,12 +190,6 @@ class PandaSim:
         self.data.qpos[:7] = q  # the sponge (dof 7) starts uncompressed
         mujoco.mj_forward(self.model, self.data)
 
-    def q(self) -> np.ndarray:
-        return self.data.qpos[:7].copy()
-
-    def dq(self) -> np.ndarray:
-        return self.data.qvel[:7].copy()
-
     def read(self, q_out: np.ndarray, dq_out: np.ndarray, tau_contact_out: np.ndarray) -> None:
         """Copy joint positions, velocities and the joint torques the contacts (normal and
         friction) produce into caller buffers."""
@@ -210,7 +203,6 @@ class PandaSim:
         np.add(self._qfrc_tool, self._qfrc_friction, out=self.data.qfrc_applied)
         self.data.ctrl[:] = tau
         mujoco.mj_step(self.model, self.data)
-        self.tau_applied[:] = self.data.actuator_force
 
     def _friction(self) -> None:
         """Regularised Coulomb friction of the sponge on the table, f_t = −μ N v_t/√(v_t² + ε²),

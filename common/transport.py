@@ -7,7 +7,6 @@ message contents (that is :mod:`common.messages`) nor of impairment (that is :mo
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
 from typing import Protocol
 
 ROLES = ("teacher", "student")
@@ -46,11 +45,6 @@ class Transport(Protocol):
         """Release the link."""
 
 
-@dataclass
-class _Mailbox:
-    queue: deque
-
-
 class InprocBus:
     """An in-memory bus joining one teacher and one student end in the same process.
 
@@ -61,14 +55,14 @@ class InprocBus:
     """
 
     def __init__(self) -> None:
-        self._boxes = {role: _Mailbox(deque()) for role in ROLES}
+        self._boxes: dict[str, deque[bytes]] = {role: deque() for role in ROLES}
         self._in_flight: list[tuple[str, bytes]] = []
         self.connected = True
 
     def flush(self) -> None:
         """Deliver everything published since the last flush."""
         for to_role, payload in self._in_flight:
-            self._boxes[to_role].queue.append(payload)
+            self._boxes[to_role].append(payload)
         self._in_flight.clear()
 
     def end(self, role: str) -> InprocEnd:
@@ -80,9 +74,9 @@ class InprocBus:
             self._in_flight.append((to_role, payload))
 
     def _take(self, role: str) -> list[bytes]:
-        q = self._boxes[role].queue
-        out = list(q)
-        q.clear()
+        box = self._boxes[role]
+        out = list(box)
+        box.clear()
         return out
 
 

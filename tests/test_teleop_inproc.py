@@ -177,7 +177,7 @@ def test_link_loss_holds_the_student_and_silences_the_teacher_then_resumes(paper
 
 def test_bad_messages_are_dropped_and_counted_and_never_reach_the_controller(paper):
     pair = Pair(only_s1(paper))
-    student_end = pair.bus._boxes["student"].queue
+    student_end = pair.bus._boxes["student"]
     bad = [
         b"\x00\xff garbage",
         msgpack.packb({"v": 1, "k": "teacher", "seq": 10**6}),

@@ -7,7 +7,6 @@ import os
 import queue
 import signal
 import subprocess
-import sys
 import threading
 import time
 import uuid
@@ -20,6 +19,7 @@ from common.netutil import free_tcp_port, loopback_endpoint
 from common.scenario import default_scenario_path, load_scenario
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
+from teleteach.demo import station_command
 from teleteach.runtime import run_inproc
 
 pytestmark = pytest.mark.integration
@@ -30,23 +30,8 @@ DURATION_S = 10.0  # the first 10 s of the paper scenario are skill S1
 class Proc:
     """A station process whose stderr lines are collected by a thread (no sleeps to sync)."""
 
-    def __init__(self, role, session, endpoint, duration, out, extra=()):
-        flag = "--listen" if role == "student" else "--connect"
-        cmd = [
-            sys.executable,
-            "-m",
-            "teleteach",
-            role,
-            "--session",
-            session,
-            flag,
-            endpoint,
-            "--duration",
-            str(duration),
-            "--out",
-            str(out),
-            *extra,
-        ]
+    def __init__(self, role, session, endpoint, duration, out):
+        cmd = station_command(role, session, endpoint, duration, out)
         self.p = subprocess.Popen(
             cmd,
             stdout=subprocess.DEVNULL,
