@@ -15,8 +15,9 @@ class LinkConfig:
     peer_timeout_ms: float = 100.0  # no valid message for this long: the peer is gone
     resume_ramp_s: float = 0.5  # when the peer is (back) there, couple to it over this time
     # First-order hold: the peer's last position is carried forward to now with its velocity,
-    # for at most this long (the tick quantisation of a fast link; never a long delay).
-    foh_max_ms: float = 2.0
+    # for at most this long (tick quantisation and scheduling jitter of a fast link; never a
+    # long delay).
+    foh_max_ms: float = 5.0
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.peer_timeout_ms <= 60_000.0:

@@ -28,7 +28,7 @@ class SensingConfig:
 class StudentConfig:
     eta: float = 0.0  # fixed autonomy level until the autonomy law (P1 (18)-(21)) is used
     # Run the online learner as the reference source (else hold the start pose). Off by default
-    # until the autonomy law uses it: it costs ~135 µs a tick (see teleteach bench).
+    # until the autonomy law uses it (see the notes of issue 3 on its cost in real time).
     learn: bool = False
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table

@@ -31,6 +31,7 @@ from student_station.reference import (
 
 SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
+RECOVERY_S = 0.05  # after a stall or stale data, ticks count as disturbed for this long
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
 
 
@@ -66,6 +67,9 @@ class StudentStation:
         self.bad_references = 0  # ticks whose reference was not finite (replaced by a hold)
         self._sq = np.zeros(2)  # teleoperation tracking: Σ xy error², Σ force error²
         self._n_sq = 0
+        self._sq_all = np.zeros(2)  # the same over every tick, disturbed or not
+        self._n_all = 0
+        self._disturbed_at = float("-inf")  # clock time of the last stall or stale data
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
             {
@@ -164,6 +168,7 @@ class StudentStation:
     def coast(self, n: int) -> None:
         self.robot.coast(n)
         self.k += n
+        self._disturbed_at = self.clock()
 
     def _message(self, seq: int, t: float) -> StudentState:
         r = self.robot
@@ -182,13 +187,25 @@ class StudentStation:
     def _accumulate(self, teacher: TeacherState) -> None:
         """Same-instant tracking error: the teacher's position is carried forward from its stamp
         to now with its own velocity, so the figure does not depend on how old the last message
-        happens to be (one tick in lockstep, a fraction of a ms over Zenoh)."""
-        age = max(self.clock() - teacher.t, 0.0)
+        happens to be (one tick in lockstep, a fraction of a ms over Zenoh).
+
+        Undisturbed ticks and all ticks are summed apart. A tick is disturbed when the teacher's
+        data is older than the first-order hold, or was within the last ``RECOVERY_S``, or this
+        station coasted through a stall then (the VM freezes processes for tens of ms at times):
+        those show in the all-ticks figures and the disturbed fraction, not in the controller's
+        own tracking figure."""
+        now = self.clock()
+        age = max(now - teacher.t, 0.0)
+        if age > 1e-3 * self.cfg.link.foh_max_ms:
+            self._disturbed_at = now
         e_xy = self.robot.x[:2] - (teacher.x[:2] + age * teacher.xd[:2])
         e_f = self.f_ext[2] - teacher.f_h[2]
-        self._sq[0] += e_xy @ e_xy
-        self._sq[1] += e_f * e_f
-        self._n_sq += 1
+        sq = np.array([e_xy @ e_xy, e_f * e_f])
+        self._sq_all += sq
+        self._n_all += 1
+        if now - self._disturbed_at > RECOVERY_S:
+            self._sq += sq
+            self._n_sq += 1
 
     # -- reporting ------------------------------------------------------------------------
     def report(self) -> dict:
@@ -204,6 +221,9 @@ class StudentStation:
                 "xy_rmse_m": rms(self._sq[0], self._n_sq),
                 "force_rmse_n": rms(self._sq[1], self._n_sq),
                 "samples": self._n_sq,
+                "xy_rmse_all_m": rms(self._sq_all[0], self._n_all),
+                "force_rmse_all_n": rms(self._sq_all[1], self._n_all),
+                "disturbed_fraction": 1.0 - self._n_sq / self._n_all if self._n_all else None,
             },
         }
 

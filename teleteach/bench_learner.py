@@ -31,7 +31,8 @@ def _demo(omega: float, periods: int, seed: int = 0):
 
 
 def learner_tick_us(seconds: float = 10.0) -> dict:
-    """Cost of one learner tick (3 motion + 3 force dimensions, N = 50, M = 1)."""
+    """Cost of one learner tick (3 motion + 3 force dimensions, N = 50, M = 1). Learning runs
+    every ``learn_every`` ticks, so the median is a playback tick and the mean the average."""
     t, x, f = _demo(2.4, int(seconds * 2.4 / (2 * math.pi)) + 1)
     learner = SkillLearner(LearnerConfig(), DT)
     n = min(len(t), int(seconds / DT))
@@ -42,7 +43,12 @@ def learner_tick_us(seconds: float = 10.0) -> dict:
         learner.step(x[i], f[i], 0.0, DT)
         samples[i] = clock() - t0
     s = 1e6 * samples[n // 5 :]
-    return {"median": float(np.median(s)), "p99": float(np.percentile(s, 99))}
+    return {
+        "median": float(np.median(s)),
+        "p99": float(np.percentile(s, 99)),
+        "mean": float(np.mean(s)),
+        "learn_every": learner.every,
+    }
 
 
 def learner_quality(omega: float = 2.4, periods: int = 10) -> dict:

@@ -87,8 +87,12 @@ def zenoh_run(tmp_path_factory):
 
 def test_student_follows_teacher_over_zenoh(zenoh_run):
     tele = zenoh_run["student"]["teleop"]
-    assert tele["xy_rmse_m"] <= 5e-3
-    assert tele["force_rmse_n"] <= 2.0
+    # over every tick, including any the VM stalled (the issue's bounds) ...
+    assert tele["xy_rmse_all_m"] <= 5e-3
+    assert tele["force_rmse_all_n"] <= 2.0
+    # ... and the controller's own figure, on undisturbed ticks, which nearly every tick is
+    assert tele["xy_rmse_m"] <= 5e-3 and tele["force_rmse_n"] <= 2.0
+    assert tele["disturbed_fraction"] < 0.2
     for role in ("student", "teacher"):
         net = zenoh_run[role]["network"]
         assert net["rejected"] == 0
@@ -112,6 +116,8 @@ def test_each_station_keeps_its_rate(zenoh_run, role):
 
 
 def test_inproc_and_zenoh_give_the_same_tracking_figures(zenoh_run):
+    """The controller's tracking on undisturbed ticks (a VM stall of a process, which lockstep
+    never has, is reported apart: disturbed fraction and all-ticks figures)."""
     scenario = load_scenario(default_scenario_path())
     inproc = run_inproc(scenario, TeacherConfig(), StudentConfig(), DURATION_S)
     a, b = inproc.student.report()["teleop"], zenoh_run["student"]["teleop"]

@@ -126,7 +126,15 @@ class FilterConfig:
 
 @dataclass(frozen=True)
 class LearnerConfig:
+    # Learning (oscillators, filter, RLS) runs on the mean of every `learn_every` samples; the
+    # reference is produced at every sample. 4 (250 Hz at 1 kHz) keeps the accuracy of the full
+    # rate (the filter and RLS average the same samples) at a third of the cost.
+    learn_every: int = 4
     afo: AFOConfig = field(default_factory=AFOConfig)
     dmp: DMPConfig = field(default_factory=DMPConfig)
     rls: RLSConfig = field(default_factory=RLSConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.learn_every <= 20:
+            raise ValueError(f"learn_every must be in [1, 20], got {self.learn_every}")

@@ -49,11 +49,16 @@ class SkillLearner:
     def __init__(self, cfg: LearnerConfig, dt: float) -> None:
         self.cfg = cfg
         self.dt = dt
-        self.afo = Oscillators(cfg.afo, GROUP, dt)
+        self.every = cfg.learn_every
+        self.dt_learn = dt * cfg.learn_every
+        self.afo = Oscillators(cfg.afo, GROUP, self.dt_learn)
         self.svf = StateVariableFilter(cfg.filter, N_MOTION + N_FORCE)
         self.basis = PeriodicBasis(cfg.dmp)
         self.rls = LocalRLS(cfg.dmp.n_basis, GROUP, cfg.rls.p0)
-        self.delay_s = cfg.filter.delay_s
+        # the filter's group delay, plus that of averaging `every` samples into one
+        self.delay_s = cfg.filter.delay_s + 0.5 * (cfg.learn_every - 1) * dt
+        self._acc = np.zeros(N_MOTION + N_FORCE)
+        self._acc_n = 0
         self.Omega = cfg.afo.omega0_rad_s
         self.omega_bar = np.full(N_MOTION + N_FORCE, cfg.afo.omega0_rad_s)
         self.active = np.zeros(N_MOTION + N_FORCE, dtype=bool)
@@ -93,7 +98,7 @@ class SkillLearner:
     # -- forgetting factor from the RLS error, P1 (27) ----------------------------------------
     def _update_lambda(self, target: np.ndarray, fit: np.ndarray, gate: float) -> None:
         rls = self.cfg.rls
-        rate = min(self.Omega * self.dt / (TWO_PI * rls.error_tau_periods), 1.0) * gate
+        rate = min(self.Omega * self.dt_learn / (TWO_PI * rls.error_tau_periods), 1.0) * gate
         err2 = ((target - fit) ** 2).reshape(2, 3).mean(axis=1)  # per group
         t2 = (target * target).reshape(2, 3).mean(axis=1)
         self.target_ms += rate * (t2 - self.target_ms)
@@ -105,28 +110,38 @@ class SkillLearner:
             k_short, k_long = rls.k_periods
             level = np.minimum(np.sqrt(self.rls_err2) / rls.error_large, 1.0)
             k = k_long * (k_short / k_long) ** level  # log-interpolated memory
-        self.lambda_fg = 1.0 - self.Omega * self.dt / (TWO_PI * k)
+        self.lambda_fg = 1.0 - self.Omega * self.dt_learn / (TWO_PI * k)
 
     # -- one tick --------------------------------------------------------------------------
     def step(self, x: np.ndarray, f: np.ndarray, eta: float, dt: float) -> LearnerOutput:
         """Learn from the measured position ``x`` and contact force ``f`` (3,) at autonomy
-        ``eta``; return the reference for this tick."""
+        ``eta``; return the reference for this tick. Learning runs on the mean of every
+        ``learn_every`` samples; the reference is produced every tick."""
+        if self.x_ref is None:
+            self.x_ref = np.array(x, dtype=float)
+        self._acc[:N_MOTION] += x
+        self._acc[N_MOTION:] += f
+        self._acc_n += 1
+        if self._acc_n == self.every:
+            p = self._acc / self.every
+            self._acc[:] = 0.0
+            self._acc_n = 0
+            self._learn(p, eta, self.dt_learn)
+        return self._play(dt)
+
+    def _learn(self, p: np.ndarray, eta: float, dt: float) -> None:
         cfg = self.cfg.dmp
         gate = 1.0 - eta
-        p = np.concatenate((x, f))
         self.afo.step(p, eta, dt)
         self._update_omega(gate)
         self.svf.step(p, dt)
         Omega = self.Omega
-        # ṡ = Ω, with a slow lock (about two periods) onto the leading oscillator's phase, so
-        # that s cannot drift against the demonstration while Ω is still settling
-        lock = 0.0
+        # a slow lock (about two periods) of s onto the leading oscillator's phase, so that s
+        # cannot drift against the demonstration while Ω is still settling
         if self.lead >= 0:
             err = self.afo.signal_phase()[self.lead] - self._lead_offset - self.s
             lock = (err + math.pi) % TWO_PI - math.pi
-        self.s = self.s + (Omega + Omega / (2.0 * TWO_PI) * lock * gate) * dt
-        if self.x_ref is None:
-            self.x_ref = np.array(x, dtype=float)
+            self.s += Omega / (2.0 * TWO_PI) * lock * gate * dt
         g = self.afo.alpha[:N_MOTION, 0]  # anchor x_g: the oscillators' offsets
         # RLS targets at the filtered samples' own (delayed) phase, P1 (16)-(17)
         xf, vf, af = self.svf.x, self.svf.v, self.svf.a
@@ -137,7 +152,13 @@ class SkillLearner:
         fit = self.basis.forcing(self.rls.W, psi_d)
         self._update_lambda(target, fit, gate)
         self.rls.update(psi_d, target, self.lambda_fg, gate)
-        # reproduce at the current phase: DMP (9) and the force profile
+
+    def _play(self, dt: float) -> LearnerOutput:
+        """ṡ = Ω; the DMP (9) and the force profile at the current phase."""
+        cfg = self.cfg.dmp
+        Omega = self.Omega
+        self.s += Omega * dt
+        g = self.afo.alpha[:N_MOTION, 0]
         gamma = self.basis.forcing(self.rls.W, self.basis(self.s))
         self.xdd_ref = dmp_acceleration(self.x_ref, self.xd_ref, g, gamma[:N_MOTION], Omega, cfg)
         self.xd_ref = self.xd_ref + dt * self.xdd_ref
