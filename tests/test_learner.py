@@ -134,6 +134,18 @@ def test_eta_one_freezes_learning_while_the_reference_keeps_playing():
     assert np.ptp(out["x_ref"][:, 0]) > 0.1
 
 
+def test_snapshot_reports_the_learned_state():
+    rng = np.random.default_rng(6)
+    _, x, f = demonstration("line", 3.1, 6 * 2 * math.pi / 3.1, rng)
+    learner = SkillLearner(LearnerConfig(), DT)
+    run(learner, x, f)
+    snap = learner.snapshot()
+    assert snap["Omega"] == pytest.approx(3.1, rel=0.02)
+    assert list(snap["active"][:3]) == [False, True, False]  # only y moves
+    assert snap["amplitude"][1] == pytest.approx(0.08, rel=0.05)
+    assert snap["w_motion"].shape == (3, LearnerConfig().dmp.n_basis)
+
+
 def test_skill_player_reproduces_the_learner_reference():
     rng = np.random.default_rng(2)
     _, x, f = demonstration("eight_y", 1.5, 8 * 2 * math.pi / 1.5, rng)

@@ -177,6 +177,22 @@ class SkillLearner:
             self.lambda_fg.copy(),
         )
 
+    def snapshot(self) -> dict[str, np.ndarray | float]:
+        """What the dashboard shows of the learner (copies)."""
+        afo = self.afo
+        return {
+            "Omega": self.Omega,
+            "omega": self.omega_bar.copy(),
+            "active": self.active.copy(),
+            "amplitude": afo.amplitude(),
+            "offset": afo.alpha[:, 0].copy(),
+            "drive": afo.drive.copy(),
+            "lambda_fg": self.lambda_fg.copy(),
+            "w_motion": self.rls.W[:N_MOTION].copy(),
+            "w_force": self.rls.W[N_MOTION:].copy(),
+            "phase": self.s,
+        }
+
     # -- the learned skill ------------------------------------------------------------------
     def skill(self) -> Skill:
         """A frozen copy of what has been learned, playable by :class:`SkillPlayer`."""
