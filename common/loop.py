@@ -124,10 +124,12 @@ class RateLoop:
         self.stats = LoopStats(cfg.rate_hz)
         self._t0 = 0.0
         self._k = 0
+        self._started = False
 
     def start(self) -> None:
         self._t0 = self.clock()
         self._k = 0
+        self._started = True
         self.stats.reset()
 
     def restart_stats(self) -> None:
@@ -156,7 +158,9 @@ class RateLoop:
         self._k += 1
 
     def run(self, station: Steppable, should_stop: Callable[[], bool]) -> LoopStats:
-        if self._k == 0:
+        """Run until ``should_stop()``; deadlines count from :meth:`start` (called here if it
+        was not)."""
+        if not self._started:
             self.start()
         self._stats_t0 = self.clock()
         while not should_stop():

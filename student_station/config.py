@@ -34,7 +34,7 @@ class StudentConfig:
     start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table
     teleop: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_t,s, D_t,s of P1 (8)
     impedance: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_s, D_s of P1 (6)
-    hold: Gains = field(default_factory=lambda: Gains(3000.0, 160.0))  # safe state: stiff hold
+    hold: Gains = field(default_factory=lambda: Gains(4000.0, 180.0))  # safe state: stiff hold
     sensing: SensingConfig = field(default_factory=SensingConfig)
     panda: PandaConfig = field(default_factory=PandaConfig)
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(table=True))

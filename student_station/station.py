@@ -8,8 +8,6 @@ feed-forward. When the teacher is back, the coupling ramps in again without any 
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from common.loop import SectionTimer
@@ -42,7 +40,6 @@ class StudentStation:
         self,
         cfg: StudentConfig,
         transport: Transport,
-        clock: Callable[[], float] | None = None,
         reference: ReferenceSource | None = None,
         autonomy: AutonomySource | None = None,
         trace_capacity: int = 360_000,
@@ -51,7 +48,7 @@ class StudentStation:
         self.robot = Robot(cfg.panda, cfg.scene, cfg.posture, cfg.start_xyz)
         self.dt = self.robot.dt
         self.k = 0  # ticks and coasted steps so far
-        self.clock = clock if clock is not None else self.sim_time
+        self.clock_origin = 0.0  # see clock()
         self.timer = SectionTimer(SECTIONS)
         self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
         if reference is None:
@@ -93,6 +90,13 @@ class StudentStation:
     def sim_time(self) -> float:
         return self.k * self.dt
 
+    def clock(self) -> float:
+        """The time base of stamps, delays and the liveliness timeout: the instant this tick's
+        state belongs to. Simulated time in lockstep; in real time the runner sets
+        ``clock_origin`` so that it is the wall-clock time of the tick's deadline (shared by
+        the stations of one machine, NTP across machines)."""
+        return self.clock_origin + self.k * self.dt
+
     # -- one control tick -------------------------------------------------------------------
     def tick(self) -> None:
         robot, link, timer = self.robot, self.link, self.timer
@@ -112,7 +116,6 @@ class StudentStation:
             self.bad_references += 1
             ref = self._hold_reference()
         self._ref = ref
-        u_hold = hold_force(self.x_hold, x, xd, self.cfg.hold)
         w = link.coupling()
         if w > 0.0:
             x_t = link.held_position(teacher)
@@ -130,11 +133,13 @@ class StudentStation:
                 -Lambda @ robot.dyn.dJdq[:3],
                 self.cfg.impedance,
             )
-            u = w * blend(self.eta, u_ufic, u_t) + (1.0 - w) * u_hold
+            u = blend(self.eta, u_ufic, u_t)
+            if w < 1.0:  # ramping in: blend from the safe hold
+                u = u + (1.0 - w) * (hold_force(self.x_hold, x, xd, self.cfg.hold) - u)
             if self.clock() - link.coupled_since >= self.cfg.metrics_settle_s:
                 self._accumulate(teacher)
         else:
-            u = u_hold
+            u = hold_force(self.x_hold, x, xd, self.cfg.hold)
         robot.command(u)
         timer.lap(CONTROL)
         link.publish(self._message)

@@ -8,8 +8,6 @@ ramps in again without any restart.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from common.loop import SectionTimer
@@ -38,7 +36,6 @@ class TeacherStation:
         cfg: TeacherConfig,
         scenario: Scenario,
         transport: Transport,
-        clock: Callable[[], float] | None = None,
         trace_capacity: int = 360_000,
     ) -> None:
         self.cfg = cfg
@@ -47,7 +44,7 @@ class TeacherStation:
         self.robot = Robot(cfg.panda, cfg.scene, cfg.posture, start)
         self.dt = self.robot.dt
         self.k = 0
-        self.clock = clock if clock is not None else self.sim_time
+        self.clock_origin = 0.0  # see clock()
         self.timer = SectionTimer(SECTIONS)
         self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
         self.operator = ScriptedOperator(scenario, cfg.operator)
@@ -77,6 +74,13 @@ class TeacherStation:
     def sim_time(self) -> float:
         return self.k * self.dt
 
+    def clock(self) -> float:
+        """The time base of stamps, delays and the liveliness timeout: the instant this tick's
+        state belongs to. Simulated time in lockstep; in real time the runner sets
+        ``clock_origin`` so that it is the wall-clock time of the tick's deadline (shared by
+        the stations of one machine, NTP across machines)."""
+        return self.clock_origin + self.k * self.dt
+
     def scenario_time(self) -> float | None:
         return None if self.scenario_t0 is None else self.sim_time() - self.scenario_t0
 
@@ -98,7 +102,6 @@ class TeacherStation:
         self.f_h = op.f_h
         student = link.last if link.present else STUDENT_IDLE
         w = link.coupling()
-        u_hold = hold_force(self.x_hold, x, xd, self.cfg.hold)
         if w > 0.0:
             u_remote = teacher_force(
                 student.eta,
@@ -110,10 +113,12 @@ class TeacherStation:
                 self.cfg.pd_plus,
                 self.cfg.render_gain,
             )
-            u = w * u_remote + (1.0 - w) * u_hold
+            u = u_remote
+            if w < 1.0:  # ramping in: blend from the safe hold
+                u = u + (1.0 - w) * (hold_force(self.x_hold, x, xd, self.cfg.hold) - u)
         else:
             u_remote = np.zeros(3)
-            u = u_hold
+            u = hold_force(self.x_hold, x, xd, self.cfg.hold)
         robot.command(u)
         timer.lap(CONTROL)
         link.publish(self._message)

@@ -116,7 +116,7 @@ def student(
         cfg = load_config(StudentConfig, config, "student", set_ or ())
 
         def build(transport):
-            return StudentStation(cfg, transport, clock=time.time), 3600.0
+            return StudentStation(cfg, transport), 3600.0
 
         _run_station("student", build, session, config, connect, listen, duration, out, wait_peer)
     except TeleteachError as exc:
@@ -143,7 +143,7 @@ def teacher(
         scn = load_scenario(scenario or default_scenario_path())
 
         def build(transport):
-            return TeacherStation(cfg, scn, transport, clock=time.time), scn.duration_s
+            return TeacherStation(cfg, scn, transport), scn.duration_s
 
         _run_station("teacher", build, session, config, connect, listen, duration, out, wait_peer)
     except TeleteachError as exc:

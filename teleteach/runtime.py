@@ -102,7 +102,6 @@ def run_realtime(
     Returns the loop figures of the measured part of the run.
     """
     loop = RateLoop(loop_cfg)
-    loop.start()
     state = {"t_start": None}
 
     def should_stop() -> bool:
@@ -128,6 +127,10 @@ def run_realtime(
     gc.disable()
     try:
         with realtime_os(loop_cfg.rt_priority) as granted:
+            loop.start()
+            # the station's clock: wall time of each tick's deadline (the instant its state
+            # belongs to), so stamps, delays and the liveliness timeout are on the peer's clock
+            station.clock_origin = time.time() - station.sim_time()
             stats = loop.run(station, should_stop)
     finally:
         gc.enable()

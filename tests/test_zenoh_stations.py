@@ -148,7 +148,9 @@ def test_killed_teacher_is_detected_the_student_holds_then_resumes(tmp_path):
     events = report["network"]["events"]
     assert [e["event"] for e in events] == ["present", "lost", "present", "lost"]
     t_lost = events[1]["t"]
-    assert 0.0 < t_lost - t_kill <= 0.150  # detected within 150 ms
+    # detected within 150 ms (the station clock is its tick's deadline, which trails wall time by
+    # at most the 10 ms catch-up bound plus a tick: hence the lower bound)
+    assert -0.011 < t_lost - t_kill <= 0.150
     trace = np.load(out_s / "student_trace.npz")
     t, x = trace["t_clock"], trace["x"]
     hold = (t >= t_lost) & (t <= t_lost + 2.0)
