@@ -41,6 +41,7 @@ class PeerLink:
         self.receiver = Receiver(peer_of(role), limits)
         self.monitor = PeerMonitor(1e-3 * link.peer_timeout_ms)
         self.last: Message | None = None
+        self.previous: Message | None = None
         self.sent = 0
         self.seq = 0
         self.coupled_since = float("inf")  # clock time the current presence began
@@ -52,7 +53,7 @@ class PeerLink:
         for payload in self.transport.drain():
             msg = self.receiver.accept(payload, now)
             if msg is not None:
-                self.last = msg
+                self.previous, self.last = self.last, msg
                 self.monitor.on_valid(now)
         event = self.monitor.update(now, self.transport.peer_token_alive())
         if event == "present":
@@ -83,6 +84,16 @@ class PeerLink:
         (first-order hold), for at most ``foh_max_ms``."""
         age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s)
         return msg.x + age * msg.xd
+
+    def held(self, msg: Message, field: str) -> np.ndarray:
+        """Any vector field of the peer's last message carried forward to now at the rate seen
+        between its last two messages (first-order hold, at most ``foh_max_ms``)."""
+        value = getattr(msg, field)
+        prev = self.previous
+        if prev is None or msg is not self.last or msg.t <= prev.t:
+            return value
+        age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s)
+        return value + (age / (msg.t - prev.t)) * (value - getattr(prev, field))
 
     def publish(self, make: Callable[[int, float], Message]) -> None:
         self.transport.publish(encode(make(self.seq, self.clock())))

@@ -119,7 +119,9 @@ class StudentStation:
         w = link.coupling()
         if w > 0.0:
             x_t = link.held_position(teacher)
-            u_t = teleop_force(x_t, teacher.xd, teacher.f_h, x, xd, self.cfg.teleop)
+            u_t = teleop_force(
+                x_t, link.held(teacher, "xd"), link.held(teacher, "f_h"), x, xd, self.cfg.teleop
+            )
             self.eta = self.autonomy.step(teacher.f_h, ref, x, self.f_ext, self.dt)
             Lambda = robot.dyn.Lambda
             u_ufic = impedance_force(
