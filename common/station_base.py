@@ -111,6 +111,25 @@ def rms(sum_sq: float, n: int) -> float | None:
     return float(np.sqrt(sum_sq / n)) if n else None
 
 
+class StationClock:
+    """Time of a station: ``k`` periods of ``dt`` since it started, and the clock its messages
+    and liveliness use (set ``k``, ``dt`` and ``clock_origin`` in the station's constructor)."""
+
+    k: int
+    dt: float
+    clock_origin: float
+
+    def sim_time(self) -> float:
+        return self.k * self.dt
+
+    def clock(self) -> float:
+        """The time base of stamps, delays and the liveliness timeout: the instant this tick's
+        state belongs to. Simulated time in lockstep; in real time the runner sets
+        ``clock_origin`` so that it is the wall-clock time of the tick's deadline (shared by
+        the stations of one machine, NTP across machines)."""
+        return self.clock_origin + self.k * self.dt
+
+
 class Divergence:
     """Running check of SPEC §6 ``diverged``: |x − centre| > 0.5 m, |f| > 200 N, non-finite."""
 

@@ -13,7 +13,7 @@ import numpy as np
 from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.robot import Robot
-from common.station_base import Divergence, PeerLink, rms
+from common.station_base import Divergence, PeerLink, StationClock, rms
 from common.trace import Trace
 from common.transport import Transport
 from student_station.config import StudentConfig
@@ -33,7 +33,7 @@ RECOVERY_S = 0.05  # after a stall or stale data, ticks count as disturbed for t
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
 
 
-class StudentStation:
+class StudentStation(StationClock):
     role = "student"
 
     def __init__(
@@ -86,16 +86,6 @@ class StudentStation:
             every,
             trace_capacity,
         )
-
-    def sim_time(self) -> float:
-        return self.k * self.dt
-
-    def clock(self) -> float:
-        """The time base of stamps, delays and the liveliness timeout: the instant this tick's
-        state belongs to. Simulated time in lockstep; in real time the runner sets
-        ``clock_origin`` so that it is the wall-clock time of the tick's deadline (shared by
-        the stations of one machine, NTP across machines)."""
-        return self.clock_origin + self.k * self.dt
 
     # -- one control tick -------------------------------------------------------------------
     def tick(self) -> None:

@@ -14,7 +14,7 @@ from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.robot import Robot
 from common.scenario import Scenario
-from common.station_base import Divergence, PeerLink
+from common.station_base import Divergence, PeerLink, StationClock
 from common.trace import Trace
 from common.transport import Transport
 from teacher_station.config import TeacherConfig
@@ -28,7 +28,7 @@ STUDENT_IDLE = StudentState(
 )
 
 
-class TeacherStation:
+class TeacherStation(StationClock):
     role = "teacher"
 
     def __init__(
@@ -70,16 +70,6 @@ class TeacherStation:
             every,
             trace_capacity,
         )
-
-    def sim_time(self) -> float:
-        return self.k * self.dt
-
-    def clock(self) -> float:
-        """The time base of stamps, delays and the liveliness timeout: the instant this tick's
-        state belongs to. Simulated time in lockstep; in real time the runner sets
-        ``clock_origin`` so that it is the wall-clock time of the tick's deadline (shared by
-        the stations of one machine, NTP across machines)."""
-        return self.clock_origin + self.k * self.dt
 
     def scenario_time(self) -> float | None:
         return None if self.scenario_t0 is None else self.sim_time() - self.scenario_t0
