@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from common.scenario import Scenario
+from common.skill_metrics import skill_metrics
 
 NETEM_NONE = {
     "delay_ms": 0.0,
@@ -16,8 +19,7 @@ NETEM_NONE = {
 
 
 def _skill_entries(scenario: Scenario) -> list[dict]:
-    """Per-skill figures. The learning metrics (learned, t_autonomous, cycles, Ω, errors) come
-    with the learner; until then they are reported as not reached (null)."""
+    """Per-skill figures of a run without a student trace: nothing reached (null)."""
     return [
         {
             "name": s.name,
@@ -32,6 +34,23 @@ def _skill_entries(scenario: Scenario) -> list[dict]:
         }
         for s in scenario.skills
     ]
+
+
+def skills_from_trace(scenario: Scenario, trace: dict, t0_clock: float | None) -> list[dict]:
+    """SPEC §6 per-skill metrics from the student's trace (``t_clock``, ``eta``, ``omega``,
+    ``x``, ``f_ext``, ``present``) and the teacher's scenario start on the same clock (both
+    stations stamp with the deadline clock: lockstep simulated time, or wall time)."""
+    if t0_clock is None or len(trace.get("t_clock", ())) == 0:
+        return _skill_entries(scenario)
+    t = np.asarray(trace["t_clock"]) - t0_clock
+    absent = np.asarray(trace["present"]) < 0.5
+    x = np.array(trace["x"], dtype=float)
+    fz = np.array(trace["f_ext"], dtype=float)[:, 2]
+    x[absent] = np.nan
+    fz[absent] = np.nan
+    return skill_metrics(
+        scenario, t, np.asarray(trace["eta"]), np.asarray(trace["omega"]), x[:, :2], fz
+    )
 
 
 def _network(teacher: dict, student: dict) -> dict:
@@ -78,6 +97,7 @@ def build_results(
     wall_s: float,
     netem: dict | None = None,
     tdpa: bool = False,
+    skills: list[dict] | None = None,
 ) -> dict:
     diverged = teacher["bounds"]["diverged"] or student["bounds"]["diverged"]
     return {
@@ -86,9 +106,14 @@ def build_results(
         "seed": seed,
         "netem": dict(netem if netem is not None else NETEM_NONE),
         "tdpa": tdpa,
-        "skills": _skill_entries(scenario),
+        "skills": skills if skills is not None else _skill_entries(scenario),
         "teleop": student["teleop"],
-        "passivity": {"min_channel_energy_j": None, "dissipated_j": 0.0, "diverged": diverged},
+        "passivity": {
+            "min_channel_energy_j": None,
+            "dissipated_j": 0.0,
+            "diverged": diverged,
+            "tank": student.get("tank"),
+        },
         "network": _network(teacher, student),
         "loop": _loop(teacher, student),
         "events": {

@@ -63,9 +63,10 @@ class Robot:
         wrench_on_robot = np.linalg.solve(J @ J.T, J @ self.tau_contact)
         return -wrench_on_robot[:3]
 
-    def command(self, f_task: np.ndarray) -> Torque:
-        """Set the joint torque that realises task force ``f_task`` (applied at the next step)."""
-        out = task_torque(self.dyn, f_task, self.q_nominal, self.posture)
+    def command(self, f_task: np.ndarray, moment: np.ndarray | None = None) -> Torque:
+        """Set the joint torque that realises task force ``f_task`` (and a feed-forward
+        ``moment`` on top of the orientation hold), applied at the next step."""
+        out = task_torque(self.dyn, f_task, self.q_nominal, self.posture, moment)
         self.tau[:] = out.tau
         self.saturated = out.saturated
         return out

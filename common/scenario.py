@@ -155,6 +155,16 @@ class Scenario:
         return None
 
 
+def scenario_namer(scenario: Scenario):
+    """``t`` (s of scenario time) → the name of the skill demonstrated or run then, or None."""
+
+    def name_at(t: float) -> str | None:
+        hit = scenario.skill_at(t)
+        return hit[1].name if hit is not None else None
+
+    return name_at
+
+
 def default_scenario_path() -> Path:
     """The packaged ``teleteach/scenarios/paper.toml`` if installed, else the repository's."""
     root = Path(__file__).resolve().parent.parent

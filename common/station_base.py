@@ -42,7 +42,8 @@ class PeerLink:
         self.monitor = PeerMonitor(1e-3 * link.peer_timeout_ms)
         self.last: Message | None = None
         self.previous: Message | None = None
-        self.sent = 0
+        self.sent = 0  # published while the peer was present
+        self.unheard = 0  # published while it was not
         self.seq = 0
         self.coupled_since = float("inf")  # clock time the current presence began
         self._foh_max_s = 1e-3 * link.foh_max_ms
@@ -95,14 +96,26 @@ class PeerLink:
         age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s)
         return value + (age / (msg.t - prev.t)) * (value - getattr(prev, field))
 
+    def rate(self, msg: Message, field: str) -> np.ndarray:
+        """Rate of change of a vector field between the peer's last two messages (per second of
+        the peer's stamps), zero until there are two."""
+        prev = self.previous
+        if prev is None or msg is not self.last or msg.t <= prev.t:
+            return np.zeros_like(getattr(msg, field))
+        return (getattr(msg, field) - getattr(prev, field)) / (msg.t - prev.t)
+
     def publish(self, make: Callable[[int, float], Message]) -> None:
         self.transport.publish(encode(make(self.seq, self.clock())))
         self.seq += 1
-        self.sent += 1
+        if self.monitor.present:
+            self.sent += 1
+        else:  # published while no peer was there to hear it: not sent to anyone, not lost
+            self.unheard += 1
 
     def stats(self) -> dict:
         s = self.receiver.stats()
         s["sent"] = self.sent
+        s["unheard"] = self.unheard
         s["events"] = [{"t": t, "event": e} for t, e in self.monitor.events]
         return s
 

@@ -72,8 +72,27 @@ def rotation_error(R: np.ndarray, R_des: np.ndarray) -> np.ndarray:
     return v * (math.atan2(s, c) / s)
 
 
-def task_torque(dyn, f_task: np.ndarray, q_nominal: np.ndarray, cfg: PostureConfig) -> Torque:
-    """Joint torque realising the task force ``f_task`` (3,) at the tool for dynamics ``dyn``.
+def inertial_wrench(dyn, xdd: np.ndarray) -> np.ndarray:
+    """Feed-forward wrench (6,) of a tool acceleration ``xdd`` (3,) with the orientation held:
+    Λ₆ ([ẍ; 0] − J̇q̇), i.e. M_c ẍ + C_c ẋ of P1 (6) for this task (the joint-space Coriolis
+    and gravity terms are compensated in :func:`task_torque`). The translational inertia with the
+    orientation held stiff is the block of Λ₆, not (J_v M⁻¹ J_vᵀ)⁻¹: 11.7 kg against 3.5 kg along
+    x at the table, with a −3.5 kg x-z coupling."""
+    a = np.empty(6)
+    a[:3] = xdd
+    a[3:] = 0.0
+    return dyn.Lambda6 @ (a - dyn.dJdq)
+
+
+def task_torque(
+    dyn,
+    f_task: np.ndarray,
+    q_nominal: np.ndarray,
+    cfg: PostureConfig,
+    moment: np.ndarray | None = None,
+) -> Torque:
+    """Joint torque realising the task force ``f_task`` (3,) at the tool for dynamics ``dyn``,
+    with the orientation held by the rotational impedance (plus a feed-forward ``moment``).
 
     ``dyn`` is a refreshed :class:`common.dynamics.PandaDynamics` (any object with ``J``,
     ``Jbar_T``, ``R``, ``nle``, ``q``, ``dq``).
@@ -84,6 +103,8 @@ def task_torque(dyn, f_task: np.ndarray, q_nominal: np.ndarray, cfg: PostureConf
     wrench[3:] = cfg.k_rot_nm_rad * rotation_error(dyn.R, R_TOOL_DOWN) - cfg.d_rot_nm_s_rad * (
         J[3:] @ dq
     )
+    if moment is not None:
+        wrench[3:] += moment
     tau_null = cfg.k_null_nm_rad * (q_nominal - dyn.q) - cfg.d_null_nm_s_rad * dq
     # Dynamically consistent null space of the 6-D tool task: Nᵀ = I − Jᵀ (Λ J M⁻¹).
     tau = J.T @ (wrench - dyn.Jbar_T @ tau_null) + tau_null + dyn.nle

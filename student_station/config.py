@@ -9,7 +9,10 @@ from common.messages import MessageLimits
 from common.panda import PandaConfig
 from common.sim import SceneConfig
 from common.task_control import Gains, PostureConfig
+from student_station.autonomy import AutonomyConfig
+from student_station.force_control import ForceControlConfig
 from student_station.learner import LearnerConfig
+from student_station.tank import TankConfig
 
 
 @dataclass(frozen=True)
@@ -26,13 +29,25 @@ class SensingConfig:
 
 @dataclass(frozen=True)
 class StudentConfig:
-    eta: float = 0.0  # fixed autonomy level until the autonomy law (P1 (18)-(21)) is used
-    # Run the online learner as the reference source (else hold the start pose). Off by default
-    # until the autonomy law uses it (see the notes of issue 3 on its cost in real time).
-    learn: bool = False
+    # None: η from the autonomy law of P1 (18)-(21); a number pins η there (teleoperation-only
+    # runs: η = 0 is plain bilateral teleoperation)
+    eta: float | None = None
+    autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
+    # Run the online learner as the reference source (else hold the start pose).
+    learn: bool = True
     learner: LearnerConfig = field(default_factory=LearnerConfig)
+    force: ForceControlConfig = field(default_factory=ForceControlConfig)  # u_f,s of P1 (7)
+    tank: TankConfig = field(default_factory=TankConfig)  # passivates u_f,s (P1 ref [28])
     start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table
     teleop: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_t,s, D_t,s of P1 (8)
+    # Stiffness of (8) along z (the force-controlled direction) relative to x-y. The TR in free
+    # space bobs in z by its own x-z inertia coupling (−3.5 kg) as the operator draws a circle:
+    # 0.8 mm, which the full 2 kN/m turned into ±1.6 N of contact force the operator never
+    # applied. The force channel f_d carries the normal force; z position stays loosely coupled.
+    teleop_z_ratio: float = 1.0
+    # feed the teacher's acceleration forward through Λ in (8), as (6) does for the reference
+    teleop_inertial: bool = True
+    teleop_accel_hz: float = 20.0  # low-pass of the teacher's differenced velocity
     impedance: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_s, D_s of P1 (6)
     hold: Gains = field(default_factory=lambda: Gains(4000.0, 180.0))  # safe state: stiff hold
     sensing: SensingConfig = field(default_factory=SensingConfig)
@@ -45,8 +60,14 @@ class StudentConfig:
     metrics_settle_s: float = 2.0  # tracking errors count from this long after the teacher appears
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.eta <= 1.0:
+        if self.eta is not None and not 0.0 <= self.eta <= 1.0:
             raise ValueError(f"eta must be in [0, 1], got {self.eta}")
+        if not 0.0 <= self.teleop_z_ratio <= 1.0:
+            raise ValueError(f"teleop_z_ratio must be in [0, 1], got {self.teleop_z_ratio}")
+        if not 0.5 <= self.teleop_accel_hz <= 500.0:
+            raise ValueError(
+                f"teleop_accel_hz must be in [0.5, 500] Hz, got {self.teleop_accel_hz}"
+            )
         if not 1.0 <= self.trace_hz <= 1000.0:
             raise ValueError(f"trace_hz must be in [1, 1000], got {self.trace_hz}")
         if not self.metrics_settle_s >= 0.0:

@@ -11,30 +11,27 @@ from common.task_control import Gains
 
 
 def teleop_force(
-    x_d: np.ndarray, xd_d: np.ndarray, f_d: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains
+    x_d: np.ndarray,
+    xd_d: np.ndarray,
+    f_d: np.ndarray,
+    x: np.ndarray,
+    xd: np.ndarray,
+    g: Gains,
+    k_scale: np.ndarray | float = 1.0,
 ) -> np.ndarray:
-    """u_t,s: track the teacher by position and force, P1 (8)."""
-    return g.k_n_m * (x_d - x) + g.d_n_s_m * (xd_d - xd) + f_d
+    """u_t,s: track the teacher by position and force, P1 (8), the stiffness scaled per axis by
+    ``k_scale``. The feed-forward of the teacher's acceleration is added by the station with
+    that of the reference (see :func:`common.task_control.inertial_wrench`)."""
+    return k_scale * g.k_n_m * (x_d - x) + g.d_n_s_m * (xd_d - xd) + f_d
 
 
 def impedance_force(
-    x_ref: np.ndarray,
-    xd_ref: np.ndarray,
-    xdd_ref: np.ndarray,
-    f_ref: np.ndarray,
-    x: np.ndarray,
-    xd: np.ndarray,
-    Lambda: np.ndarray,
-    mu_xd_ref: np.ndarray,
-    g: Gains,
+    x_ref: np.ndarray, xd_ref: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains
 ) -> np.ndarray:
-    """u_ufic,s = u_m,s + u_f,s with the force part as a pure feed-forward, P1 (5)-(6).
-
-    ``mu_xd_ref`` stands for the task-space Coriolis term C_c ẋ_ref: with the joint-space
-    Coriolis compensation of :func:`common.task_control.task_torque` it is −Λ J̇q̇. The force PID
-    of P1 (7) and its energy tank come with the autonomy issue; here f_ref is fed forward.
-    """
-    return Lambda @ xdd_ref + mu_xd_ref + g.k_n_m * (x_ref - x) + g.d_n_s_m * (xd_ref - xd) + f_ref
+    """u_m,s of P1 (6) without its feed-forward M_c ẍ_ref + C_c ẋ_ref, which the station adds
+    (:func:`common.task_control.inertial_wrench`, blended with the teacher's); the force part
+    u_f,s of P1 (5), (7) is :class:`student_station.force_control.ForcePID`."""
+    return g.k_n_m * (x_ref - x) + g.d_n_s_m * (xd_ref - xd)
 
 
 def hold_force(x_hold: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains) -> np.ndarray:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from student_station.learner import LearnerConfig, SkillLearner
+from student_station.learner import LearnerConfig, Skill, SkillLearner
 from student_station.reference import Reference
 
 
@@ -12,8 +12,10 @@ class LearnerReference:
     """Learns from the student's own motion and contact force while η < 1 and plays the learned
     skill as the autonomous reference (P1 §3.2)."""
 
-    def __init__(self, cfg: LearnerConfig, dt: float) -> None:
+    def __init__(self, cfg: LearnerConfig, dt: float, skill: Skill | None = None) -> None:
         self.learner = SkillLearner(cfg, dt)
+        if skill is not None:
+            self.learner.load(skill)
         self.last = None
 
     def step(
@@ -21,4 +23,4 @@ class LearnerReference:
     ) -> Reference:
         out = self.learner.step(x, f_ext, eta, dt)
         self.last = out
-        return Reference(out.x_ref, out.xd_ref, out.xdd_ref, out.f_ref, out.Omega)
+        return Reference(out.x_ref, out.xd_ref, out.xdd_ref, out.f_ref, out.Omega, out.e_m)

@@ -1,7 +1,8 @@
 """Where the student's autonomous reference and its autonomy level come from (the seams).
 
-The online learner (P1 (9)-(17), (22)-(27)) and the autonomy law (P1 (18)-(21)) plug in here in
-their own issues. Until then :class:`HoldReference` and :class:`FixedAutonomy` stand in.
+The online learner (:mod:`student_station.learning`, P1 (9)-(17), (22)-(27)) and the autonomy law
+(:mod:`student_station.autonomy`, P1 (18)-(21)) plug in here; :class:`HoldReference` and
+:class:`FixedAutonomy` stand in for them in teleoperation-only runs and tests.
 """
 
 from __future__ import annotations
@@ -9,6 +10,9 @@ from __future__ import annotations
 from typing import NamedTuple, Protocol
 
 import numpy as np
+
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
 
 
 class Reference(NamedTuple):
@@ -19,6 +23,7 @@ class Reference(NamedTuple):
     xdd_ref: np.ndarray  # (3,) m/s²
     f_ref: np.ndarray  # (3,) N, force to apply on the environment
     omega: float  # rad/s, base frequency Ω of the skill (0 if none)
+    e_m: np.ndarray = _ZERO3  # (3,) m, the oscillators' motion error, for P1 (21)
 
 
 class ReferenceSource(Protocol):
@@ -28,6 +33,8 @@ class ReferenceSource(Protocol):
 
 
 class AutonomySource(Protocol):
+    terms: tuple  # (η, I_h, I_s) of the last step, for the trace
+
     def step(
         self, f_d: np.ndarray, ref: Reference, x: np.ndarray, f_ext: np.ndarray, dt: float
     ) -> float: ...
@@ -53,6 +60,7 @@ class FixedAutonomy:
         if not 0.0 <= eta <= 1.0:
             raise ValueError(f"eta must be in [0, 1], got {eta}")
         self.eta = float(eta)
+        self.terms = (self.eta, 0.0, 0.0)  # (η, I_h, I_s) as the autonomy law reports them
 
     def step(self, f_d, ref, x, f_ext, dt) -> float:
         return self.eta

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from pathlib import Path
 
 import msgpack
@@ -109,3 +110,46 @@ def load_skill(path: str | Path) -> tuple[Skill, dict]:
     except Exception as exc:  # msgpack raises several unrelated types on garbage
         raise SkillFileError(f"{path}: not a msgpack skill file ({type(exc).__name__})") from None
     return skill_from_dict(raw, str(path))
+
+
+class SkillLibrary:
+    """A folder of learned skills: one file per skill the student reached autonomy with, named
+    by the scenario skill being demonstrated then and the time, e.g. ``S2-t062.4s.msgpack``.
+
+    ``name_at(t)`` names the skill demonstrated at ``t`` s after the teacher appeared (None: the
+    scenario is not known here, the file is called ``skill-…``). Files are written on a
+    background thread, so a real-time loop never waits for the disk.
+    """
+
+    def __init__(self, folder: str | Path, name_at=None) -> None:
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.name_at = name_at
+        self.paths: list[Path] = []
+        self._pending: list[threading.Thread] = []
+
+    def path_for(self, t: float) -> Path:
+        name = (self.name_at(t) if self.name_at is not None else None) or "skill"
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+        path = self.folder / f"{safe}-t{t:05.1f}s.msgpack"
+        k = 1
+        while path in self.paths or path.exists():
+            path = self.folder / f"{safe}-t{t:05.1f}s-{k}.msgpack"
+            k += 1
+        return path
+
+    def save(self, skill: Skill, t: float) -> Path:
+        path = self.path_for(t)
+        self.paths.append(path)
+        meta = {"t_s": float(t), "name": path.stem.split("-t")[0]}
+        thread = threading.Thread(target=save_skill, args=(path, skill, meta), daemon=True)
+        thread.start()
+        self._pending.append(thread)
+        return path
+
+    def flush(self) -> list[Path]:
+        """Wait for every pending write; the paths written so far."""
+        for thread in self._pending:
+            thread.join()
+        self._pending.clear()
+        return list(self.paths)

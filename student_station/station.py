@@ -1,5 +1,9 @@
 """The student station: the student robot (SR) on its table, following the teacher and, as η
-rises, its own reference (P1 (3)-(8)); its contact force estimated from joint torques.
+rises, its own learned reference (P1 (3)-(8)); its contact force estimated from joint torques.
+
+Per tick: sense; learn from the SR's own motion and force while η < 1 and play the reference
+(P1 (9)-(27)); move η by the autonomy law (P1 (18)-(21)); command
+u_s = η (u_m + u_f) + (1 − η) u_t,s with the force part u_f passed through the energy tank.
 
 Safe state: while the teacher is absent (never seen, or gone for longer than the link timeout),
 the SR holds the pose it had when the teacher was lost, compliantly and with no force
@@ -8,16 +12,24 @@ feed-forward. When the teacher is back, the coupling ramps in again without any 
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from collections.abc import Callable
+
 import numpy as np
 
 from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.robot import Robot
 from common.station_base import Divergence, PeerLink, StationClock, rms
+from common.task_control import inertial_wrench
 from common.trace import Trace
 from common.transport import Transport
+from student_station.autonomy import AutonomyLaw
 from student_station.config import StudentConfig
 from student_station.controller import blend, hold_force, impedance_force, teleop_force
+from student_station.force_control import ForcePID
+from student_station.learner import Skill
 from student_station.learning import LearnerReference
 from student_station.reference import (
     AutonomySource,
@@ -26,11 +38,14 @@ from student_station.reference import (
     Reference,
     ReferenceSource,
 )
+from student_station.tank import EnergyTank
 
 SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 RECOVERY_S = 0.05  # after a stall or stale data, ticks count as disturbed for this long
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
+ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned (SPEC §6) and is saved
+ETA_REARM = 0.9  # η must fall below this before the next save
 
 
 class StudentStation(StationClock):
@@ -43,7 +58,12 @@ class StudentStation(StationClock):
         reference: ReferenceSource | None = None,
         autonomy: AutonomySource | None = None,
         trace_capacity: int = 360_000,
+        skill: Skill | None = None,
+        on_autonomous: Callable[[Skill, float], None] | None = None,
     ) -> None:
+        """``skill``: start from a saved skill, autonomous (η = 1) once the teacher is there.
+        ``on_autonomous(skill, t)`` is called with the learned skill each time η reaches 0.99
+        (``t``: seconds since the teacher first appeared)."""
         self.cfg = cfg
         self.robot = Robot(cfg.panda, cfg.scene, cfg.posture, cfg.start_xyz)
         self.dt = self.robot.dt
@@ -52,14 +72,36 @@ class StudentStation(StationClock):
         self.timer = SectionTimer(SECTIONS)
         self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
         if reference is None:
-            reference = LearnerReference(cfg.learner, self.dt) if cfg.learn else HoldReference()
+            if cfg.learn or skill is not None:
+                reference = LearnerReference(cfg.learner, self.dt, skill)
+            else:
+                reference = HoldReference()
         self.reference = reference
-        self.autonomy = autonomy if autonomy is not None else FixedAutonomy(cfg.eta)
+        if autonomy is None:
+            if cfg.eta is not None:
+                autonomy = FixedAutonomy(cfg.eta)
+            else:
+                law_cfg = cfg.autonomy
+                if skill is not None:  # a saved skill is run autonomously from the start
+                    law_cfg = dataclasses.replace(law_cfg, eta0=1.0)
+                autonomy = AutonomyLaw(law_cfg)
+        self.autonomy = autonomy
+        self.force_pid = ForcePID(cfg.force)
+        self.tank = EnergyTank(cfg.tank)
+        self.tank_scale = 1.0
+        self._xdd_t = np.zeros(3)  # the teacher's acceleration, low-passed
+        self._k_scale = np.array([1.0, 1.0, cfg.teleop_z_ratio])
+        self._moment: np.ndarray | None = None  # feed-forward moment of the blended motion
+        self._xdd_alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.teleop_accel_hz * self.dt)
+        self.on_autonomous = on_autonomous
+        self._armed = skill is None  # a started-from skill is not saved again
+        self.skills_saved = 0
+        self.t_first_seen: float | None = None  # clock time the teacher first appeared
         self.rng = np.random.default_rng(cfg.sensing.seed)
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(cfg.start_xyz))
         self.f_ext = np.zeros(3)
-        self.eta = float(cfg.eta)
+        self.eta = float(getattr(self.autonomy, "eta", 0.0))
         self._ref = self._hold_reference()
         self.bad_references = 0  # ticks whose reference was not finite (replaced by a hold)
         self._sq = np.zeros(2)  # teleoperation tracking: Σ xy error², Σ force error²
@@ -82,6 +124,10 @@ class StudentStation(StationClock):
                 "omega": 1,
                 "x_ref": 3,
                 "f_ref": 3,
+                "I_h": 1,
+                "I_s": 1,
+                "tank_j": 1,
+                "tank_scale": 1,
             },
             every,
             trace_capacity,
@@ -108,31 +154,16 @@ class StudentStation(StationClock):
         self._ref = ref
         w = link.coupling()
         if w > 0.0:
-            x_t = link.held_position(teacher)
-            u_t = teleop_force(
-                x_t, link.held(teacher, "xd"), link.held(teacher, "f_h"), x, xd, self.cfg.teleop
-            )
-            self.eta = self.autonomy.step(teacher.f_h, ref, x, self.f_ext, self.dt)
-            Lambda = robot.dyn.Lambda
-            u_ufic = impedance_force(
-                ref.x_ref,
-                ref.xd_ref,
-                ref.xdd_ref,
-                ref.f_ref,
-                x,
-                xd,
-                Lambda,
-                -Lambda @ robot.dyn.dJdq[:3],
-                self.cfg.impedance,
-            )
-            u = blend(self.eta, u_ufic, u_t)
-            if w < 1.0:  # ramping in: blend from the safe hold
-                u = u + (1.0 - w) * (hold_force(self.x_hold, x, xd, self.cfg.hold) - u)
+            if self.t_first_seen is None:
+                self.t_first_seen = link.coupled_since
+            u = self._coupled_force(teacher, ref, w)
             if self.clock() - link.coupled_since >= self.cfg.metrics_settle_s:
                 self._accumulate(teacher)
         else:
+            self.force_pid.reset()
+            self._moment = None
             u = hold_force(self.x_hold, x, xd, self.cfg.hold)
-        robot.command(u)
+        robot.command(u, self._moment)
         timer.lap(CONTROL)
         link.publish(self._message)
         timer.lap(MESSAGING)
@@ -151,12 +182,67 @@ class StudentStation(StationClock):
                 omega=ref.omega,
                 x_ref=ref.x_ref,
                 f_ref=ref.f_ref,
+                I_h=self.autonomy.terms[1],
+                I_s=self.autonomy.terms[2],
+                tank_j=self.tank.level_j,
+                tank_scale=self.tank_scale,
             )
         timer.lap(LOGGING)
         robot.step()
         timer.lap(PHYSICS)
         timer.end()
         self.k += 1
+
+    def _coupled_force(self, teacher: TeacherState, ref: Reference, w: float) -> np.ndarray:
+        """u_s of P1 (4)-(8) while the teacher is there; blended from the safe hold while the
+        coupling ramps in (η is not moved until it has: the state is not yet the controller's)."""
+        robot, link, cfg, dt = self.robot, self.link, self.cfg, self.dt
+        x, xd = robot.x, robot.xd
+        f_d = link.held(teacher, "f_h")  # the operator's force on the TR, f_d,s
+        u_t = teleop_force(
+            link.held_position(teacher),
+            link.held(teacher, "xd"),
+            f_d,
+            x,
+            xd,
+            cfg.teleop,
+            self._k_scale,
+        )
+        if w >= 1.0:
+            self.eta = self.autonomy.step(f_d, ref, x, self.f_ext, dt)
+            self._check_autonomous()
+        eta = self.eta
+        u_m = impedance_force(ref.x_ref, ref.xd_ref, x, xd, cfg.impedance)  # P1 (6)
+        u_f = self.force_pid.step(ref.f_ref, self.f_ext, dt, integrate=eta * self.tank_scale)
+        v_err = ref.xd_ref - xd
+        dissipated = eta * cfg.impedance.d_n_s_m * float(v_err @ v_err)  # the damper's power
+        # P1 (7) through the tank; the mobility J_v M⁻¹ J_vᵀ = Λ⁻¹ prices the tick's own work
+        u_f, self.tank_scale = self.tank.step(
+            eta * u_f, xd, dissipated, dt, mobility=np.linalg.inv(robot.dyn.Lambda)
+        )
+        u = blend(eta, u_m, u_t) + u_f  # P1 (4)-(5)
+        # the feed-forward M_c ẍ + C_c ẋ of (6) for the blended motion: the reference's, and in
+        # (8) the teacher's (its velocity differenced between messages, low-passed)
+        self._xdd_t += self._xdd_alpha * (link.rate(teacher, "xd") - self._xdd_t)
+        xdd_t = self._xdd_t if cfg.teleop_inertial else np.zeros(3)
+        ff = inertial_wrench(robot.dyn, eta * ref.xdd_ref + (1.0 - eta) * xdd_t)
+        u = u + ff[:3]
+        self._moment = ff[3:]
+        if w < 1.0:  # ramping in: blend from the safe hold
+            u = u + (1.0 - w) * (hold_force(self.x_hold, x, xd, cfg.hold) - u)
+            self._moment = w * self._moment
+        return u
+
+    def _check_autonomous(self) -> None:
+        """Hand the learned skill over each time η reaches autonomy (the skill library)."""
+        if self._armed and self.eta >= ETA_AUTONOMOUS:
+            self._armed = False
+            self.skills_saved += 1
+            if self.on_autonomous is not None and isinstance(self.reference, LearnerReference):
+                t = self.clock() - (self.t_first_seen or 0.0)
+                self.on_autonomous(self.reference.learner.skill(), t)
+        elif not self._armed and self.eta < ETA_REARM:
+            self._armed = True
 
     def _hold_reference(self) -> Reference:
         zero = np.zeros(3)
@@ -213,6 +299,8 @@ class StudentStation(StationClock):
             "network": self.link.stats(),
             "bounds": self.divergence.summary(),
             "bad_references": self.bad_references,
+            "autonomy_reached": self.skills_saved,
+            "tank": self.tank.state(),
             "sections_us": self.timer.summary_us(),
             "teleop": {
                 "xy_rmse_m": rms(self._sq[0], self._n_sq),

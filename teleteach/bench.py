@@ -179,6 +179,26 @@ def deadline_misses(scenario_path, seconds: float) -> dict:
     }
 
 
+def paper_scenario(scenario: Scenario, seconds: float | None) -> dict:
+    """The scenario run to its end in process with every part on (learner, autonomy law,
+    force control, tank): wall time against simulated time, each station's full tick."""
+    duration = scenario.duration_s if seconds is None else min(seconds, scenario.duration_s)
+    run = run_inproc(scenario, TeacherConfig(), StudentConfig(), duration)
+    return {
+        "scenario": scenario.name,
+        "sim_s": duration,
+        "wall_s": run.wall_s,
+        "realtime_factor": duration / run.wall_s,
+        "tick_us": {
+            role: {
+                "median": 1e3 * loop["median_tick_ms"],
+                "p99": 1e3 * loop["p99_tick_ms"],
+            }
+            for role, loop in (("teacher", run.teacher_loop), ("student", run.student_loop))
+        },
+    }
+
+
 def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=None) -> dict:
     """Every benchmark, in one process run. ``quick`` shortens each (for tests)."""
     from teleteach.bench_learner import learner_quality, learner_tick_us
@@ -190,6 +210,7 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         ("stations", lambda: stations_inproc(scenario, 1.0 if quick else 10.0)),
         ("rtt_us", lambda: rtt(200 if quick else 2000)),
         ("deadline_misses", lambda: deadline_misses(scenario_path, 2.0 if quick else 10.0)),
+        ("paper_scenario", lambda: paper_scenario(scenario, 2.0 if quick else None)),
     ]
     out: dict = {}
     for name, fn in steps:

@@ -15,7 +15,7 @@ from rich.console import Console
 from common.config import load_config, load_toml
 from common.errors import ConfigError, TeleteachError
 from common.loop import LoopConfig
-from common.scenario import default_scenario_path, load_scenario
+from common.scenario import default_scenario_path, load_scenario, scenario_namer
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
 
@@ -98,6 +98,16 @@ def _run_station(role: str, build, session, config, connect, listen, duration, o
         raise TeleteachError(f"{role}: stopped before any peer appeared")
 
 
+SkillOpt = Annotated[
+    Path | None,
+    typer.Option(help="Start from this saved skill file and run it autonomously (η = 1)."),
+]
+SkillsDirOpt = Annotated[
+    Path | None,
+    typer.Option(help="Skill library folder: each skill the student reaches autonomy with."),
+]
+
+
 @app.command()
 def student(
     session: SessionOpt = "teleteach",
@@ -108,17 +118,41 @@ def student(
     out: OutOpt = None,
     set_: SetOpt = None,
     wait_peer: WaitOpt = 60.0,
+    skill: SkillOpt = None,
+    skills: SkillsDirOpt = None,
+    scenario: Annotated[
+        Path | None, typer.Option(help="Scenario the teacher runs (names the saved skills).")
+    ] = None,
 ) -> None:
     """Run the student station (the robot on the table) in real time over Zenoh."""
+    from student_station.skill_file import SkillLibrary, load_skill
     from student_station.station import StudentStation
 
     try:
         cfg = load_config(StudentConfig, config, "student", set_ or ())
+        start = load_skill(skill)[0] if skill is not None else None
+        library = None
+        if skills is not None:
+            scn = load_scenario(scenario) if scenario is not None else None
+            library = SkillLibrary(skills, scenario_namer(scn) if scn is not None else None)
 
         def build(transport):
-            return StudentStation(cfg, transport), 3600.0
+            st = StudentStation(
+                cfg,
+                transport,
+                skill=start,
+                on_autonomous=library.save if library is not None else None,
+            )
+            return st, 3600.0
 
-        _run_station("student", build, session, config, connect, listen, duration, out, wait_peer)
+        try:
+            _run_station(
+                "student", build, session, config, connect, listen, duration, out, wait_peer
+            )
+        finally:
+            if library is not None:
+                for path in library.flush():
+                    console.print(f"student: saved skill {path}")
     except TeleteachError as exc:
         raise _fail(exc) from None
 
@@ -183,6 +217,59 @@ def demo(
 
 
 @app.command()
+def experiment(
+    scenario: ScenarioOpt = None,
+    transport: Annotated[
+        str, typer.Option(help="inproc: both stations in lockstep in this process; zenoh: two.")
+    ] = "inproc",
+    seeds: Annotated[int, typer.Option(min=1, help="Runs with seeds 0 … K−1.")] = 1,
+    out: Annotated[Path, typer.Option(help="Folder for each run and summary.csv.")] = Path(
+        "runs/experiment"
+    ),
+    duration: Annotated[
+        float | None, typer.Option(help="Simulated seconds per run (default: the scenario's).")
+    ] = None,
+    config: ConfigOpt = None,
+    set_student: Annotated[
+        list[str] | None, typer.Option("--set-student", help="Student config override.")
+    ] = None,
+    set_teacher: Annotated[
+        list[str] | None, typer.Option("--set-teacher", help="Teacher config override.")
+    ] = None,
+) -> None:
+    """Run a scenario to its end per seed and write results.json per run and summary.csv."""
+    from teleteach.demo import print_summary
+    from teleteach.experiment import run_experiment
+
+    try:
+        if transport not in ("inproc", "zenoh"):
+            raise ConfigError(f"--transport must be inproc or zenoh, got {transport!r}")
+        scn_path = scenario or default_scenario_path()
+        scn = load_scenario(scn_path)
+        s_cfg = load_config(StudentConfig, config, "student", set_student or ())
+        t_cfg = load_config(TeacherConfig, config, "teacher", set_teacher or ())
+        all_results = run_experiment(
+            scn_path,
+            scn,
+            transport,
+            seeds,
+            out,
+            config,
+            t_cfg,
+            s_cfg,
+            list(set_student or ()),
+            list(set_teacher or ()),
+            console,
+            duration,
+        )
+    except TeleteachError as exc:
+        raise _fail(exc) from None
+    for results in all_results:
+        print_summary(results, Console())
+    Console().print(f"results: {out}/<run>/results.json, summary: {out / 'summary.csv'}")
+
+
+@app.command()
 def learn(
     recording: Annotated[Path, typer.Argument(help="CSV with header t,x,y,z,fx,fy,fz (s, m, N).")],
     out: Annotated[Path, typer.Option(help="Skill file to write (msgpack).")] = Path(
@@ -240,7 +327,7 @@ def bench(
     scn_path = scenario or default_scenario_path()
     scn = load_scenario(scn_path)
     with Progress(console=console, transient=True) as progress:
-        task = progress.add_task("bench", total=6)
+        task = progress.add_task("bench", total=7)
 
         def step(name):
             progress.update(task, advance=1, description=name)

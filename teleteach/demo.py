@@ -8,13 +8,16 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 from rich.console import Console
+from rich.progress import Progress
 from rich.table import Table
 
 from common.errors import StationError
 from common.netutil import free_tcp_port, loopback_endpoint
-from common.results import build_results
+from common.results import build_results, skills_from_trace
 from common.scenario import Scenario
+from common.skill_metrics import SUMMARY_HEADER, summary_rows
 
 _POLL_S = 0.2
 
@@ -27,6 +30,8 @@ def station_command(
     out: Path,
     scenario: Path | None = None,
     config: Path | None = None,
+    sets: list[str] | tuple[str, ...] = (),
+    extra: list[str] | tuple[str, ...] = (),
 ) -> list[str]:
     flag = "--listen" if role == "student" else "--connect"
     cmd = [
@@ -47,7 +52,9 @@ def station_command(
         cmd += ["--scenario", str(scenario)]
     if config is not None:
         cmd += ["--config", str(config)]
-    return cmd
+    for item in sets:
+        cmd += ["--set", item]
+    return cmd + list(extra)
 
 
 def _tail(path: Path, lines: int = 8) -> str:
@@ -64,8 +71,15 @@ def run_demo(
     out: Path,
     config: Path | None,
     console: Console,
+    seed: int = 0,
+    student_sets: list[str] | tuple[str, ...] = (),
+    teacher_sets: list[str] | tuple[str, ...] = (),
+    progress: bool = True,
 ) -> dict:
-    """Start both stations, wait for both, merge their reports into ``out/results.json``."""
+    """Start both stations, wait for both, merge their reports into ``out/results.json``.
+
+    The student saves the skills it reaches autonomy with in ``out/skills``; ``seed`` seeds its
+    sensor noise."""
     out.mkdir(parents=True, exist_ok=True)
     endpoint = listen or loopback_endpoint(free_tcp_port())
     duration = scenario.duration_s if duration is None else duration
@@ -73,20 +87,22 @@ def run_demo(
     logs = {role: out / f"{role}.log" for role in ("student", "teacher")}
     t0 = time.monotonic()
     console.print(f"demo: session {session}, student listens on {endpoint}, {duration:g} s")
+    sets = {
+        "student": [f"sensing.seed={seed}", *student_sets],
+        "teacher": list(teacher_sets),
+    }
+    extra = {
+        "student": ["--skills", str(out / "skills"), "--scenario", str(scenario_path)],
+        "teacher": ["--scenario", str(scenario_path)],
+    }
     try:
         for role in ("student", "teacher"):
             cmd = station_command(
-                role,
-                session,
-                endpoint,
-                duration,
-                out,
-                scenario_path if role == "teacher" else None,
-                config,
+                role, session, endpoint, duration, out, None, config, sets[role], extra[role]
             )
             with logs[role].open("w") as log:
                 procs[role] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-        _wait(procs, logs, console)
+        _wait(procs, logs, console, duration if progress else None)
     finally:
         for p in procs.values():
             if p.poll() is None:
@@ -98,30 +114,55 @@ def run_demo(
                 p.kill()
     wall = time.monotonic() - t0
     reports = {r: json.loads((out / f"{r}.json").read_text()) for r in ("teacher", "student")}
-    results = build_results(scenario, "zenoh", 0, reports["teacher"], reports["student"], wall)
+    trace = dict(np.load(out / "student_trace.npz"))
+    skills = skills_from_trace(scenario, trace, reports["teacher"]["scenario_t0_clock"])
+    results = build_results(
+        scenario, "zenoh", seed, reports["teacher"], reports["student"], wall, skills=skills
+    )
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
 
 
-def _wait(procs: dict[str, subprocess.Popen], logs: dict[str, Path], console: Console) -> None:
-    """Until both exit; a station that fails stops the other and raises with its reason."""
+def _wait(
+    procs: dict[str, subprocess.Popen],
+    logs: dict[str, Path],
+    console: Console,
+    duration: float | None = None,
+) -> None:
+    """Until both exit; a station that fails stops the other and raises with its reason.
+    With ``duration``, a progress bar of the run's wall time."""
     pending = dict(procs)
-    while pending:
-        for role, proc in list(pending.items()):
-            code = proc.poll()
-            if code is None:
-                continue
-            del pending[role]
-            if code != 0:
-                for other in pending.values():
-                    other.terminate()
-                raise StationError(
-                    f"the {role} station exited with code {code}:\n{_tail(logs[role])}"
-                )
-        time.sleep(_POLL_S)
+    with Progress(console=console, transient=True, disable=duration is None) as bar:
+        task = bar.add_task("both stations running", total=duration or 1.0)
+        t0 = time.monotonic()
+        while pending:
+            for role, proc in list(pending.items()):
+                code = proc.poll()
+                if code is None:
+                    continue
+                del pending[role]
+                if code != 0:
+                    for other in pending.values():
+                        other.terminate()
+                    raise StationError(
+                        f"the {role} station exited with code {code}:\n{_tail(logs[role])}"
+                    )
+            bar.update(task, completed=min(time.monotonic() - t0, duration or 1.0))
+            time.sleep(_POLL_S)
+
+
+def print_skills(results: dict, console: Console) -> None:
+    """The per-skill table (SPEC §6): learned, cycles to learn, Ω, hands-off errors."""
+    table = Table(title=f"skills: {results['scenario']} over {results['transport']}")
+    for name in SUMMARY_HEADER:
+        table.add_column(name, justify="left" if name == "skill" else "right")
+    for row in summary_rows(results["skills"]):
+        table.add_row(*row)
+    console.print(table)
 
 
 def print_summary(results: dict, console: Console) -> None:
+    print_skills(results, console)
     net, loop, tele = results["network"], results["loop"], results["teleop"]
     table = Table(title=f"teleteach {results['scenario']} over {results['transport']}")
     table.add_column("figure")
@@ -191,6 +232,15 @@ def print_bench(b: dict, console: Console) -> None:
     )
     table.add_row("RTT ratio project / bare", f"{r['ratio']:.2f}", "")
     table.add_row("in-process real-time factor", f"{b['inproc_realtime_factor']:.2f}", "")
+    ps = b["paper_scenario"]
+    table.add_row(
+        f"{ps['scenario']} scenario in process: {ps['sim_s']:.0f} s simulated in "
+        f"{ps['wall_s']:.0f} s (real-time factor)",
+        f"{ps['realtime_factor']:.2f}",
+        "",
+    )
+    for role, st in ps["tick_us"].items():
+        table.add_row(f"  {role} full tick (µs)", f"{st['median']:.1f}", f"{st['p99']:.1f}")
     d = b["deadline_misses"]
     table.add_row(
         "late ticks: stations / bare loops",

@@ -24,6 +24,8 @@ from common.loop import LoopConfig, LoopStats, RateLoop
 from common.scenario import Scenario
 from common.transport import InprocBus
 from student_station.config import StudentConfig
+from student_station.learner import Skill
+from student_station.skill_file import SkillLibrary
 from student_station.station import StudentStation
 from teacher_station.config import TeacherConfig
 from teacher_station.station import TeacherStation
@@ -172,11 +174,21 @@ def run_inproc(
     student_cfg: StudentConfig,
     duration_s: float,
     on_tick=None,
+    skill: Skill | None = None,
+    library: SkillLibrary | None = None,
 ) -> InprocRun:
-    """Both stations in lockstep over the in-memory bus, on simulated time."""
+    """Both stations in lockstep over the in-memory bus, on simulated time.
+
+    ``skill``: the student starts from it; ``library``: where the student's learned skills go.
+    """
     bus = InprocBus()
     teacher = TeacherStation(teacher_cfg, scenario, bus.end("teacher"))
-    student = StudentStation(student_cfg, bus.end("student"))
+    student = StudentStation(
+        student_cfg,
+        bus.end("student"),
+        skill=skill,
+        on_autonomous=library.save if library is not None else None,
+    )
     if abs(teacher.dt - student.dt) > 1e-12:
         raise StationError(f"stations step at different rates: {teacher.dt} vs {student.dt} s")
     n = int(round(duration_s / student.dt))
@@ -186,4 +198,6 @@ def run_inproc(
     wall = time.perf_counter() - t0
     for st in stats:
         st.wall_s = wall
+    if library is not None:
+        library.flush()
     return InprocRun(teacher, student, stats[0].summary(), stats[1].summary(), wall)

@@ -36,6 +36,9 @@ def test_bench_reports_its_figures():
     assert b["inproc_realtime_factor"] > 0
     assert 0.0 <= b["deadline_misses"]["project"] <= 1.0
     assert 0.0 <= b["deadline_misses"]["bare_loop"] <= 1.0
+    ps = b["paper_scenario"]
+    assert ps["realtime_factor"] > 0 and ps["sim_s"] > 0
+    assert ps["tick_us"]["student"]["p99"] >= ps["tick_us"]["student"]["median"] > 0
     q = b["learner_quality"]
     assert q["teleteach_rmse_mm"] > 0
     assert abs(q["teleteach_omega_rad_s"] / q["omega_rad_s"] - 1.0) < 0.02

@@ -20,6 +20,9 @@ from teacher_station.config import TeacherConfig
 from teacher_station.station import TeacherStation
 from teleteach.runtime import run_inproc
 
+# plain bilateral teleoperation: η pinned at 0, no learner (the autonomy tests are elsewhere)
+TELEOP = StudentConfig(eta=0.0, learn=False)
+
 
 def only_s1(paper):
     return parse_scenario(
@@ -51,7 +54,7 @@ class Pair:
             teacher_cfg or TeacherConfig(), scenario, self.bus.end("teacher")
         )
         self.student = StudentStation(
-            student_cfg or StudentConfig(), self.bus.end("student"), reference=reference
+            student_cfg or TELEOP, self.bus.end("student"), reference=reference
         )
         self.stats = [LoopStats(1000.0), LoopStats(1000.0)]
 
@@ -67,7 +70,7 @@ class Pair:
 
 @pytest.fixture(scope="module")
 def s1_run(paper):
-    return run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(), 10.0)
+    return run_inproc(only_s1(paper), TeacherConfig(), TELEOP, 10.0)
 
 
 def test_student_follows_teacher_by_position_and_force(s1_run):
@@ -96,8 +99,8 @@ def test_teacher_renders_the_students_contact_force(s1_run):
 
 
 def test_inproc_runs_are_deterministic(paper):
-    a = run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(), 1.0).student.trace.arrays()
-    b = run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(), 1.0).student.trace.arrays()
+    a = run_inproc(only_s1(paper), TeacherConfig(), TELEOP, 1.0).student.trace.arrays()
+    b = run_inproc(only_s1(paper), TeacherConfig(), TELEOP, 1.0).student.trace.arrays()
     assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["f_ext"], b["f_ext"])
 
 
@@ -136,7 +139,7 @@ def test_with_eta_one_the_teacher_follows_the_student(paper):
         "test",
     )
     centre = np.array([0.45, 0.0, 0.25])  # in free air above the table
-    pair = Pair(scenario, StudentConfig(eta=1.0), reference=CircleReference(centre))
+    pair = Pair(scenario, StudentConfig(eta=1.0, learn=False), reference=CircleReference(centre))
     pair.run(6.0)
     st, te = pair.student.trace.arrays(), pair.teacher.trace.arrays()
     late = st["t"] > 3.0
@@ -206,7 +209,7 @@ def test_bad_messages_are_dropped_and_counted_and_never_reach_the_controller(pap
 
 def test_student_holds_its_pose_while_no_teacher_ever_appears():
     bus = InprocBus()
-    student = StudentStation(StudentConfig(), bus.end("student"))
+    student = StudentStation(TELEOP, bus.end("student"))
     x0 = student.robot.x.copy()
     for _ in range(2000):
         student.tick()
@@ -217,7 +220,7 @@ def test_student_holds_its_pose_while_no_teacher_ever_appears():
 def test_the_student_learns_the_teleoperated_skill_online(paper):
     """The learner wired as the student's reference: from the SR's own motion and contact force
     under teleoperation (η = 0) it finds S1's frequency and plays its circle and force."""
-    run = run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(learn=True), 14.0)
+    run = run_inproc(only_s1(paper), TeacherConfig(), StudentConfig(eta=0.0, learn=True), 14.0)
     tr = run.student.trace.arrays()
     late = tr["t"] > 10.0
     assert np.abs(tr["omega"][late] / 2.4 - 1.0).max() < 0.03

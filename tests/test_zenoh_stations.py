@@ -31,7 +31,9 @@ class Proc:
     """A station process whose stderr lines are collected by a thread (no sleeps to sync)."""
 
     def __init__(self, role, session, endpoint, duration, out):
-        cmd = station_command(role, session, endpoint, duration, out)
+        # plain bilateral teleoperation (η pinned at 0, no learner), as in the in-process twin
+        sets = ["eta=0.0", "learn=false"] if role == "student" else []
+        cmd = station_command(role, session, endpoint, duration, out, sets=sets)
         self.p = subprocess.Popen(
             cmd,
             stdout=subprocess.DEVNULL,
@@ -119,7 +121,7 @@ def test_inproc_and_zenoh_give_the_same_tracking_figures(zenoh_run):
     """The controller's tracking on undisturbed ticks (a VM stall of a process, which lockstep
     never has, is reported apart: disturbed fraction and all-ticks figures)."""
     scenario = load_scenario(default_scenario_path())
-    inproc = run_inproc(scenario, TeacherConfig(), StudentConfig(), DURATION_S)
+    inproc = run_inproc(scenario, TeacherConfig(), StudentConfig(eta=0.0, learn=False), DURATION_S)
     a, b = inproc.student.report()["teleop"], zenoh_run["student"]["teleop"]
     for key in ("xy_rmse_m", "force_rmse_n"):
         assert b[key] == pytest.approx(a[key], rel=0.20), key

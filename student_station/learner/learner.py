@@ -86,10 +86,18 @@ class SkillLearner:
         thr_sig = np.maximum(floor, cfg.active_ratio * signal.max(axis=1, keepdims=True))
         active = ((fitted >= thr) & (signal >= thr_sig)).ravel()
         self.active = active
-        if active.any() and gate > 0.0:  # P1 (10), over the dimensions that really move
-            candidates = np.where(active, self.omega_bar, np.inf)
-            lead = int(np.argmin(candidates))
-            Omega = max(float(candidates[lead]), cfg.omega_min_rad_s)
+        # P1 (10): the slowest of the motion dimensions that really move (the force ones only
+        # when nothing moves, a skill of pressing in place). The force oscillators read the
+        # contact force, whose per-period rate was measured 1-2% low and noisy in teleoperation
+        # where the motion read the truth: with them in the minimum, the autonomous skill
+        # drifted out of phase with the operator within seconds.
+        candidates = active.copy()
+        if candidates[:N_MOTION].any():
+            candidates[N_MOTION:] = False
+        if candidates.any() and gate > 0.0:
+            rates = np.where(candidates, self.omega_bar, np.inf)
+            lead = int(np.argmin(rates))
+            Omega = max(float(rates[lead]), cfg.omega_min_rad_s)
             self.Omega += gate * (Omega - self.Omega)  # frozen with the rest at η = 1
             if lead != self.lead:  # keep s continuous when another oscillator leads
                 self.lead = lead
@@ -194,6 +202,25 @@ class SkillLearner:
         }
 
     # -- the learned skill ------------------------------------------------------------------
+    def load(self, skill: Skill) -> None:
+        """Start from a saved skill: its weights, Ω, anchor and phase. The DMP state starts at
+        the robot's own position (first sample) and joins the skill's limit cycle from there;
+        the oscillators start at Ω and relearn whatever is demonstrated next."""
+        if skill.dmp.n_basis != self.cfg.dmp.n_basis:
+            raise ValueError(
+                f"skill has {skill.dmp.n_basis} basis functions, the learner {self.cfg.dmp.n_basis}"
+            )
+        self.rls.W[:N_MOTION] = skill.w_motion
+        self.rls.W[N_MOTION:] = skill.w_force
+        self.Omega = skill.omega
+        self.omega_bar[:] = skill.omega
+        self.afo.omega[:] = skill.omega
+        self.afo.rate[:] = skill.omega
+        self.afo.alpha[:N_MOTION, 0] = skill.anchor
+        self.s = skill.phase
+        self.x_ref = None
+        self.xd_ref = np.zeros(N_MOTION)
+
     def skill(self) -> Skill:
         """A frozen copy of what has been learned, playable by :class:`SkillPlayer`."""
         return Skill(

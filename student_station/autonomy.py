@@ -1,0 +1,95 @@
+"""Autonomy allocation: the level η ∈ [0, 1] from operator intention and learning confidence,
+P1 (18)-(21), pure numpy.
+
+η = 0: the SR follows the TR (the human leads); η = 1: the SR runs the learned skill and the TR
+follows it. η rises while the operator applies little force and the learned reference matches what
+the SR does, and falls as soon as the operator pushes (intention to teach) or the errors grow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class AutonomyConfig:
+    """P1 Table 2 and §6.1.1."""
+
+    lambda_1: float = 25.0  # N, operator force at which the human takes the lead (20)
+    lambda_2: float = 0.04  # m, tolerance on the oscillators' motion error e_m (21)
+    lambda_3: float = 0.06  # m, tolerance on the motion tracking error x_ref − x_s (21)
+    lambda_4: float = 5.0  # N, tolerance on the force tracking error f_ref − f_ext (21)
+    rho: float = 0.8  # smoothness of the transitions (19)
+    epsilon: float = 0.01  # keeps η from sticking at 0 (19)
+    eta0: float = 0.0  # η at start
+
+    def __post_init__(self) -> None:
+        for name in ("lambda_1", "lambda_2", "lambda_3", "lambda_4", "rho"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0.0):
+                raise ValueError(f"autonomy.{name} must be a finite number > 0, got {v!r}")
+        if not 0.0 < self.epsilon <= 1.0:
+            raise ValueError(f"autonomy.epsilon must be in (0, 1], got {self.epsilon!r}")
+        if not 0.0 <= self.eta0 <= 1.0:
+            raise ValueError(f"autonomy.eta0 must be in [0, 1], got {self.eta0!r}")
+
+
+class AutonomyTerms(NamedTuple):
+    """What moved η at one tick (for the trace and the dashboard)."""
+
+    eta: float
+    I_h: float  # operator intention, (20)
+    I_s: float  # learning (un)confidence, (21)
+
+
+def intention(f_d: np.ndarray, cfg: AutonomyConfig) -> float:
+    """I_h = (‖f_d,s‖ / λ1)³, P1 (20): f_d,s is the operator's force on the TR."""
+    return float((np.linalg.norm(f_d) / cfg.lambda_1) ** 3)
+
+
+def unconfidence(
+    eta: float, e_m: np.ndarray, x_err: np.ndarray, f_err: np.ndarray, cfg: AutonomyConfig
+) -> float:
+    """I_s, P1 (21): oscillator error (weighted by 1 − η), motion and force tracking errors."""
+    a = (1.0 - eta) * np.linalg.norm(e_m) / cfg.lambda_2
+    b = np.linalg.norm(x_err) / cfg.lambda_3
+    c = np.linalg.norm(f_err) / cfg.lambda_4
+    return float(a * a + b**4 + c**4)
+
+
+def eta_rate(eta: float, I_h: float, I_s: float, cfg: AutonomyConfig) -> float:
+    """η̇, P1 (18)-(19): η_r = (η/ρ + ε)(1 − I_h − I_s), held at the bounds 0 and 1."""
+    r = (eta / cfg.rho + cfg.epsilon) * (1.0 - I_h - I_s)
+    if eta <= 0.0:
+        return max(r, 0.0)
+    if eta >= 1.0:
+        return min(r, 0.0)
+    return r
+
+
+def step_eta(eta: float, I_h: float, I_s: float, dt: float, cfg: AutonomyConfig) -> float:
+    """One explicit Euler step of (18), kept in [0, 1]."""
+    return min(max(eta + dt * eta_rate(eta, I_h, I_s, cfg), 0.0), 1.0)
+
+
+class AutonomyLaw:
+    """The student's :class:`~student_station.reference.AutonomySource`: P1 (18)-(21) on the
+    operator force f_d,s, the learner's motion error e_m and the tracking errors."""
+
+    def __init__(self, cfg: AutonomyConfig) -> None:
+        self.cfg = cfg
+        self.eta = float(cfg.eta0)
+        self.terms = AutonomyTerms(self.eta, 0.0, 0.0)
+
+    def step(self, f_d, ref, x, f_ext, dt) -> float:
+        cfg = self.cfg
+        I_h = intention(f_d, cfg)
+        I_s = unconfidence(self.eta, ref.e_m, ref.x_ref - x, ref.f_ref - f_ext, cfg)
+        if not (np.isfinite(I_h) and np.isfinite(I_s)):  # never let a bad input move η
+            return self.eta
+        self.eta = step_eta(self.eta, I_h, I_s, dt, cfg)
+        self.terms = AutonomyTerms(self.eta, I_h, I_s)
+        return self.eta

@@ -1,0 +1,106 @@
+"""The autonomy law of P1 (18)-(21) on its own (issue 4, test 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from student_station.autonomy import (
+    AutonomyConfig,
+    AutonomyLaw,
+    eta_rate,
+    intention,
+    step_eta,
+    unconfidence,
+)
+from student_station.reference import Reference
+
+DT = 0.001
+CFG = AutonomyConfig()
+ZERO = np.zeros(3)
+
+
+def run(eta0, f_d, x_err=ZERO, f_err=ZERO, e_m=ZERO, seconds=10.0, cfg=CFG):
+    eta, out = eta0, []
+    for _ in range(int(seconds / DT)):
+        I_h = intention(f_d, cfg)
+        I_s = unconfidence(eta, e_m, x_err, f_err, cfg)
+        eta = step_eta(eta, I_h, I_s, DT, cfg)
+        out.append(eta)
+    return np.array(out)
+
+
+def test_defaults_are_table_2():
+    assert (CFG.lambda_1, CFG.lambda_2, CFG.lambda_3, CFG.lambda_4) == (25.0, 0.04, 0.06, 5.0)
+    assert (CFG.rho, CFG.epsilon) == (0.8, 0.01)
+
+
+def test_eta_rises_to_one_when_errors_are_small_and_no_force_is_applied():
+    eta = run(0.0, ZERO, x_err=np.array([0.005, 0, 0]), f_err=np.array([0, 0, 0.5]))
+    assert eta[-1] == 1.0
+    # from 0 the rise is ε-seeded then exponential at 1/ρ: t = ρ ln(1 + 1/(ερ)) ≈ 3.9 s at I = 0
+    t_one = np.argmax(eta >= 1.0) * DT
+    assert 3.5 < t_one < 5.0
+    assert np.all(np.diff(eta) >= 0.0)
+
+
+def test_eta_falls_near_zero_within_two_seconds_when_the_operator_pushes_harder_than_lambda_1():
+    for push in (1.5 * CFG.lambda_1, 3.0 * CFG.lambda_1):
+        eta = run(1.0, np.array([0.0, push, 0.0]), seconds=2.0)
+        assert eta[-1] < 0.01, push
+
+
+def test_a_push_below_lambda_1_does_not_take_the_lead():
+    eta = run(1.0, np.array([0.0, 0.5 * CFG.lambda_1, 0.0]), seconds=5.0)
+    assert eta.min() == 1.0
+
+
+def test_eta_stays_in_the_unit_interval_under_any_inputs():
+    rng = np.random.default_rng(3)
+    eta = 0.5
+    for _ in range(20000):
+        f = rng.normal(0.0, 40.0, 3)
+        x = rng.normal(0.0, 0.05, 3)
+        e = rng.normal(0.0, 0.03, 3)
+        g = rng.normal(0.0, 5.0, 3)
+        eta = step_eta(eta, intention(f, CFG), unconfidence(eta, e, x, g, CFG), 0.01, CFG)
+        assert 0.0 <= eta <= 1.0
+
+
+def test_epsilon_keeps_eta_from_sticking_at_zero():
+    assert eta_rate(0.0, 0.0, 0.0, CFG) == pytest.approx(CFG.epsilon)
+    without = AutonomyConfig(epsilon=1e-9)
+    assert run(0.0, ZERO, seconds=5.0, cfg=without)[-1] < 1e-6  # ε → 0: stuck
+    assert run(0.0, ZERO, seconds=5.0)[-1] == 1.0
+
+
+def test_held_at_the_bounds():
+    assert eta_rate(0.0, 5.0, 0.0, CFG) == 0.0  # cannot go below 0
+    assert eta_rate(1.0, 0.0, 0.0, CFG) == 0.0  # cannot go above 1
+    assert eta_rate(1.0, 2.0, 0.0, CFG) < 0.0  # but can leave 1 downwards
+
+
+def test_large_learning_errors_keep_the_human_in_the_lead():
+    # a learned shape 8 cm off (more than λ3) or a force 10 N off (more than λ4): η stays at 0
+    assert run(0.0, ZERO, x_err=np.array([0.08, 0, 0]))[-1] == 0.0
+    assert run(0.0, ZERO, f_err=np.array([0, 0, 10.0]))[-1] == 0.0
+    # the oscillator error counts only while the human leads: (1 − η) in (21)
+    e = np.array([0.05, 0.0, 0.0])
+    assert unconfidence(0.0, e, ZERO, ZERO, CFG) > 1.0
+    assert unconfidence(1.0, e, ZERO, ZERO, CFG) == 0.0
+
+
+def test_the_law_as_the_stations_autonomy_source_ignores_non_finite_inputs():
+    law = AutonomyLaw(AutonomyConfig(eta0=0.7))
+    ref = Reference(np.zeros(3), ZERO, ZERO, np.zeros(3), 2.0, ZERO)
+    assert law.step(np.array([np.nan, 0, 0]), ref, np.zeros(3), np.zeros(3), DT) == 0.7
+    assert law.step(ZERO, ref, np.zeros(3), np.zeros(3), DT) > 0.7
+    assert law.terms.eta == law.eta
+
+
+@pytest.mark.parametrize(
+    "field, value", [("lambda_1", 0.0), ("rho", -1.0), ("epsilon", 0.0), ("eta0", 1.5)]
+)
+def test_bad_parameters_are_refused(field, value):
+    with pytest.raises(ValueError, match=field):
+        AutonomyConfig(**{field: value})
