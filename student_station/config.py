@@ -40,10 +40,8 @@ class StudentConfig:
     tank: TankConfig = field(default_factory=TankConfig)  # passivates u_f,s (P1 ref [28])
     start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table
     teleop: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_t,s, D_t,s of P1 (8)
-    # Stiffness of (8) along z (the force-controlled direction) relative to x-y. The TR in free
-    # space bobs in z by its own x-z inertia coupling (−3.5 kg) as the operator draws a circle:
-    # 0.8 mm, which the full 2 kN/m turned into ±1.6 N of contact force the operator never
-    # applied. The force channel f_d carries the normal force; z position stays loosely coupled.
+    # Stiffness of (8) along z (the force-controlled direction) relative to x-y (1: P1 as
+    # printed; lower it to let the force channel f_d alone set the normal force)
     teleop_z_ratio: float = 1.0
     # feed the teacher's acceleration forward through Λ in (8), as (6) does for the reference
     teleop_inertial: bool = True
