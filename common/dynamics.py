@@ -53,8 +53,9 @@ class PandaDynamics:
     Attributes (valid after ``update``): ``x`` tool position (3,), ``R`` tool rotation (3, 3),
     ``J`` tool Jacobian (6, 7) in the world-aligned tool frame (linear rows first), ``M`` joint
     inertia (7, 7), ``Minv``, ``g`` gravity torque (7,), ``nle`` gravity + Coriolis/centrifugal
-    torque (7,), ``Lambda`` translational task inertia (J M⁻¹ Jᵀ)⁻¹ (3, 3), ``Lambda6`` the same for
-    the full 6-D task, ``Jbar_T`` = Λ₆ J M⁻¹ (6, 7) for the null-space projector, ``dJdq``
+    torque (7,), ``Lambda`` translational task inertia (J M⁻¹ Jᵀ)⁻¹ (3, 3) and its inverse
+    ``Lambda_inv`` (the mobility), ``Lambda6`` the same for the full 6-D task, ``Jbar_T`` =
+    Λ₆ J M⁻¹ (6, 7) for the null-space projector, ``dJdq``
     classical tool acceleration at zero joint acceleration (6,).
     """
 
@@ -74,6 +75,7 @@ class PandaDynamics:
         self.nle = np.zeros(7)
         self.Lambda = np.zeros((3, 3))
         self.Lambda6 = np.zeros((6, 6))
+        self.Lambda_inv = np.zeros((3, 3))
         self.Jbar_T = np.zeros((6, 7))
         self.dJdq = np.zeros(6)
         self._lower = np.tril_indices(7, -1)
@@ -98,7 +100,8 @@ class PandaDynamics:
         JMinv = self.J @ self.Minv
         Lambda6_inv = JMinv @ self.J.T
         self.Lambda6[:] = _inv(Lambda6_inv, signature="d->d")
-        self.Lambda[:] = _inv(Lambda6_inv[:3, :3], signature="d->d")
+        self.Lambda_inv[:] = Lambda6_inv[:3, :3]  # translational mobility J_v M⁻¹ J_vᵀ
+        self.Lambda[:] = _inv(self.Lambda_inv, signature="d->d")
         self.Jbar_T[:] = self.Lambda6 @ JMinv  # transpose of the dynamically consistent inverse
         return self
 

@@ -216,9 +216,9 @@ class StudentStation(StationClock):
         u_f = self.force_pid.step(ref.f_ref, self.f_ext, dt, integrate=eta * self.tank_scale)
         v_err = ref.xd_ref - xd
         dissipated = eta * cfg.impedance.d_n_s_m * float(v_err @ v_err)  # the damper's power
-        # P1 (7) through the tank; the mobility J_v M⁻¹ J_vᵀ = Λ⁻¹ prices the tick's own work
+        # P1 (7) through the tank; the mobility Λ⁻¹ = J_v M⁻¹ J_vᵀ prices the tick's own work
         u_f, self.tank_scale = self.tank.step(
-            eta * u_f, xd, dissipated, dt, mobility=np.linalg.inv(robot.dyn.Lambda)
+            eta * u_f, xd, dissipated, dt, mobility=robot.dyn.Lambda_inv
         )
         u = blend(eta, u_m, u_t) + u_f  # P1 (4)-(5)
         # the feed-forward M_c ẍ + C_c ẋ of (6) for the blended motion: the reference's, and in

@@ -91,14 +91,20 @@ def run_demo(
         "student": [f"sensing.seed={seed}", *student_sets],
         "teacher": list(teacher_sets),
     }
-    extra = {
-        "student": ["--skills", str(out / "skills"), "--scenario", str(scenario_path)],
-        "teacher": ["--scenario", str(scenario_path)],
-    }
+    # the student names the skills it saves after the scenario the teacher runs
+    extra = {"student": ["--skills", str(out / "skills")], "teacher": []}
     try:
         for role in ("student", "teacher"):
             cmd = station_command(
-                role, session, endpoint, duration, out, None, config, sets[role], extra[role]
+                role,
+                session,
+                endpoint,
+                duration,
+                out,
+                scenario_path,
+                config,
+                sets[role],
+                extra[role],
             )
             with logs[role].open("w") as log:
                 procs[role] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
