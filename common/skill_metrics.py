@@ -130,13 +130,16 @@ def _one_skill(skill: SkillSpec, center: np.ndarray, s: _Series, c: SkillCriteri
     has_xy = np.all(np.isfinite(s.xy), axis=1)
     has_fz = np.isfinite(s.fz)
 
-    # autonomy *reached* in this skill: η ≥ 0.99 after having been below it since t_start (at a
-    # skill change η is still 1 from the skill before until the operator's push brings it down;
-    # if it never comes down, the skill was autonomous from its start)
+    # autonomy *reached* in this skill: η ≥ 0.99 after its lowest point in the demo window (at a
+    # skill change η is still 1 from the skill before until the operator's push brings it down,
+    # and it may bounce back before the new skill is learned; if it never comes down, the skill
+    # was autonomous from its start)
     autonomous = in_skill & has_eta & (s.eta >= c.eta_autonomous)
-    below = in_skill & has_eta & (s.eta < c.eta_autonomous)
-    if below.any():
-        autonomous &= np.arange(s.t.size) > np.argmax(below)
+    demo_has_eta = in_demo & has_eta
+    if demo_has_eta.any():
+        idx = np.flatnonzero(demo_has_eta)
+        lowest = idx[np.argmin(s.eta[idx])]
+        autonomous &= np.arange(s.t.size) >= lowest
     t_autonomous = float(s.t[np.argmax(autonomous)]) if autonomous.any() else None
     cycles = None
     if t_autonomous is not None:

@@ -22,12 +22,18 @@ class AutonomyConfig:
     lambda_2: float = 0.04  # m, tolerance on the oscillators' motion error e_m (21)
     lambda_3: float = 0.06  # m, tolerance on the motion tracking error x_ref − x_s (21)
     lambda_4: float = 5.0  # N, tolerance on the force tracking error f_ref − f_ext (21)
+    # Relative distance of Ω from its mean over the last period tolerated while the human leads.
+    # Not in P1: its §6.1.1 calls λ2 the tolerance to the learning error in *frequency*, but
+    # e_m, the oscillators' fit error, stays small while Ω still wanders (a figure-eight's Ω
+    # swung ±3% period to period with e_m at a few mm), and a skill taken over then is frozen
+    # at a wrong Ω and drifts out of phase. Weighted by (1 − η) like the e_m term.
+    lambda_omega: float = 0.02
     rho: float = 0.8  # smoothness of the transitions (19)
     epsilon: float = 0.01  # keeps η from sticking at 0 (19)
     eta0: float = 0.0  # η at start
 
     def __post_init__(self) -> None:
-        for name in ("lambda_1", "lambda_2", "lambda_3", "lambda_4", "rho"):
+        for name in ("lambda_1", "lambda_2", "lambda_3", "lambda_4", "lambda_omega", "rho"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0.0):
                 raise ValueError(f"autonomy.{name} must be a finite number > 0, got {v!r}")
@@ -51,13 +57,20 @@ def intention(f_d: np.ndarray, cfg: AutonomyConfig) -> float:
 
 
 def unconfidence(
-    eta: float, e_m: np.ndarray, x_err: np.ndarray, f_err: np.ndarray, cfg: AutonomyConfig
+    eta: float,
+    e_m: np.ndarray,
+    x_err: np.ndarray,
+    f_err: np.ndarray,
+    cfg: AutonomyConfig,
+    omega_settle: float = 0.0,
 ) -> float:
-    """I_s, P1 (21): oscillator error (weighted by 1 − η), motion and force tracking errors."""
+    """I_s, P1 (21): oscillator error (weighted by 1 − η), motion and force tracking errors;
+    plus ((1 − η) δΩ/λ_Ω)² for a frequency that has not settled (see ``lambda_omega``)."""
     a = (1.0 - eta) * np.linalg.norm(e_m) / cfg.lambda_2
     b = np.linalg.norm(x_err) / cfg.lambda_3
     c = np.linalg.norm(f_err) / cfg.lambda_4
-    return float(a * a + b**4 + c**4)
+    d = (1.0 - eta) * omega_settle / cfg.lambda_omega
+    return float(a * a + b**4 + c**4 + d * d)
 
 
 def eta_rate(eta: float, I_h: float, I_s: float, cfg: AutonomyConfig) -> float:
@@ -87,7 +100,9 @@ class AutonomyLaw:
     def step(self, f_d, ref, x, f_ext, dt) -> float:
         cfg = self.cfg
         I_h = intention(f_d, cfg)
-        I_s = unconfidence(self.eta, ref.e_m, ref.x_ref - x, ref.f_ref - f_ext, cfg)
+        I_s = unconfidence(
+            self.eta, ref.e_m, ref.x_ref - x, ref.f_ref - f_ext, cfg, ref.omega_settle
+        )
         if not (np.isfinite(I_h) and np.isfinite(I_s)):  # never let a bad input move η
             return self.eta
         self.eta = step_eta(self.eta, I_h, I_s, dt, cfg)

@@ -23,4 +23,6 @@ class LearnerReference:
     ) -> Reference:
         out = self.learner.step(x, f_ext, eta, dt)
         self.last = out
-        return Reference(out.x_ref, out.xd_ref, out.xdd_ref, out.f_ref, out.Omega, out.e_m)
+        return Reference(
+            out.x_ref, out.xd_ref, out.xdd_ref, out.f_ref, out.Omega, out.e_m, out.omega_settle
+        )

@@ -24,6 +24,7 @@ class Reference(NamedTuple):
     f_ref: np.ndarray  # (3,) N, force to apply on the environment
     omega: float  # rad/s, base frequency Ω of the skill (0 if none)
     e_m: np.ndarray = _ZERO3  # (3,) m, the oscillators' motion error, for P1 (21)
+    omega_settle: float = 0.0  # relative distance of Ω from its last period's mean
 
 
 class ReferenceSource(Protocol):

@@ -45,7 +45,10 @@ PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 RECOVERY_S = 0.05  # after a stall or stale data, ticks count as disturbed for this long
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
 ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned (SPEC §6) and is saved
-ETA_REARM = 0.9  # η must fall below this before the next save
+# η must fall below this (the human has taken the lead back: a new demonstration) before the
+# next save; a dip that bounces back to 1 (seen at 0.5-0.7 when the operator's first push of a
+# new skill eases off) would save the old skill again under the new one's name
+ETA_REARM = 0.1
 
 
 class StudentStation(StationClock):

@@ -104,3 +104,11 @@ def test_the_law_as_the_stations_autonomy_source_ignores_non_finite_inputs():
 def test_bad_parameters_are_refused(field, value):
     with pytest.raises(ValueError, match=field):
         AutonomyConfig(**{field: value})
+
+
+def test_a_frequency_still_settling_keeps_the_human_in_the_lead():
+    """Ω moving by more than λ_Ω per period keeps η at 0 (its fit error alone would not)."""
+    still = 3.0 * CFG.lambda_omega
+    assert unconfidence(0.0, ZERO, ZERO, ZERO, CFG, still) > 1.0
+    assert unconfidence(1.0, ZERO, ZERO, ZERO, CFG, still) == 0.0  # (1 − η): frozen at η = 1
+    assert unconfidence(0.0, ZERO, ZERO, ZERO, CFG, 0.1 * CFG.lambda_omega) < 0.05

@@ -156,3 +156,20 @@ def test_skill_player_reproduces_the_learner_reference():
         o = learner.step(x[-1], f[-1], 1.0, DT)
         xr, xdr, _, fr = player.step(DT)
         assert np.allclose(xr, o.x_ref, atol=1e-12) and np.allclose(fr, o.f_ref, atol=1e-12)
+
+
+def test_omega_settle_reports_a_frequency_still_moving_after_a_switch():
+    """|Ω − Ω half a period ago| / Ω: large while Ω acquires a new skill, small once settled."""
+    rng = np.random.default_rng(1)
+    _, x1, f1 = demonstration("circle", 2.4, 20.0, rng)
+    _, x2, f2 = demonstration("eight_y", 1.5, 30.0, rng)
+    learner = SkillLearner(LearnerConfig(), DT)
+    settle = []
+    for x, f in ((x1, f1), (x2, f2)):
+        for i in range(len(x)):
+            settle.append(learner.step(x[i], f[i], 0.0, DT).omega_settle)
+    settle = np.array(settle)
+    n1 = len(x1)
+    assert settle[n1 - 3000 : n1].max() < 0.01  # the circle: settled
+    assert settle[n1 : n1 + 6000].max() > 0.05  # the switch: Ω moves by more than 5%
+    assert settle[-5000:].max() < 0.01  # the figure-eight: settled again

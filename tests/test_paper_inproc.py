@@ -1,11 +1,7 @@
 """The paper's skills end to end, in process (issue 4, tests 2, 4 and 6): the student learns
 each from the demonstration, takes over, reproduces it hands-off, gives the lead back when the
 operator starts the next one, and saves each learned skill; a saved skill is reproduced by a
-student started from it.
-
-Run here on the paper's first two skills (S1 then S2: a skill change between two circles of
-opposite sense). The whole paper scenario does not pass yet: S4 (figure-eight along y) is taken
-over with Ω 1.25% high and misses the 1 cm hands-off motion bound (see the issue notes)."""
+student started from it. The whole reference scenario: 225 s simulated, about 2.5 min."""
 
 from __future__ import annotations
 
@@ -32,8 +28,7 @@ P1_CYCLES = {"S1": 6, "S2": 6, "S3": 3, "S4": 6, "S5": 6}  # P1 §4.2, Fig. 4
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory, paper):
     out = tmp_path_factory.mktemp("paper")
-    scenario = dataclasses.replace(paper, skills=paper.skills[:2])
-    results = run_one_inproc(scenario, TeacherConfig(), StudentConfig(), 0, out)
+    results = run_one_inproc(paper, TeacherConfig(), StudentConfig(), 0, out)
     return out, results
 
 
@@ -51,11 +46,11 @@ def test_results_json_has_every_spec_field(paper_run):
             "omega_learned", "motion_rmse_m", "force_rmse_n",
         ):  # fmt: skip
             assert key in skill
-    assert on_disk["sim_s"] == pytest.approx(90.0, abs=0.01)
+    assert on_disk["sim_s"] == pytest.approx(225.0, abs=0.01)
     assert not on_disk["passivity"]["diverged"]
 
 
-def test_the_skills_are_learned_within_eight_cycles(paper_run):
+def test_all_five_skills_are_learned_within_eight_cycles(paper_run):
     _, results = paper_run
     rows = []
     for s in results["skills"]:
@@ -89,7 +84,7 @@ def test_each_learned_skill_is_saved_to_the_library(paper_run):
     out, results = paper_run
     files = sorted((out / "skills").glob("*.msgpack"))
     names = {f.name.split("-t")[0] for f in files}
-    assert names == {"S1", "S2"}
+    assert names == {"S1", "S2", "S3", "S4", "S5"}
     for f in files:
         skill, meta = load_skill(f)
         true = next(s for s in results["skills"] if s["name"] == meta["name"])["omega_true"]

@@ -130,11 +130,18 @@ class LearnerConfig:
     # reference is produced at every sample. 4 (250 Hz at 1 kHz) keeps the accuracy of the full
     # rate (the filter and RLS average the same samples) at a third of the cost.
     learn_every: int = 4
+    # Ω (P1 (10)) is committed once η passes this (its update gated by 1 − η/this instead of
+    # 1 − η): while the lead passes to the robot, the SR's motion is less and less the
+    # demonstration and its phase slips back by its own tracking lag, which an Ω still
+    # following it read as a frequency 0.7% low (a figure-eight then drifted out of phase).
+    omega_commit_eta: float = 0.3
     afo: AFOConfig = field(default_factory=AFOConfig)
     dmp: DMPConfig = field(default_factory=DMPConfig)
     rls: RLSConfig = field(default_factory=RLSConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.omega_commit_eta <= 1.0:
+            raise ValueError(f"omega_commit_eta must be in (0, 1], got {self.omega_commit_eta}")
         if not 1 <= self.learn_every <= 20:
             raise ValueError(f"learn_every must be in [1, 20], got {self.learn_every}")

@@ -40,6 +40,7 @@ class LearnerOutput(NamedTuple):
     active: np.ndarray  # (6,) bool: dimensions carrying periodic content
     e_m: np.ndarray  # (3,) motion oscillators' error p − p̂ (m), for P1 (21)
     e_f: np.ndarray  # (3,) force oscillators' error (N)
+    omega_settle: float  # |Ω − Ω half a period ago| / Ω: how far Ω still is from settled
     lambda_fg: np.ndarray  # (2,) forgetting factors, motion and force
 
 
@@ -60,6 +61,11 @@ class SkillLearner:
         self._acc = np.zeros(N_MOTION + N_FORCE)
         self._acc_n = 0
         self.Omega = cfg.afo.omega0_rad_s
+        # Ω at each learning step over the longest half period (at the frequency floor)
+        n_ring = int(math.ceil(math.pi / (cfg.afo.omega_min_rad_s * self.dt_learn))) + 1
+        self._Omega_ring = np.full(n_ring, self.Omega)
+        self._ring_i = 0
+        self.Omega_before = self.Omega
         self.omega_bar = np.full(N_MOTION + N_FORCE, cfg.afo.omega0_rad_s)
         self.active = np.zeros(N_MOTION + N_FORCE, dtype=bool)
         self.s = 0.0  # canonical phase, ṡ = Ω
@@ -94,6 +100,11 @@ class SkillLearner:
         candidates = active.copy()
         if candidates[:N_MOTION].any():
             candidates[N_MOTION:] = False
+        # ... and of those, the locked ones if any is: an axis that stops at a skill switch
+        # (the x of a line after a circle) stays "active" while its fit decays, its error then
+        # sits at its own frequency (unlocked) and its phase rate sinks to the floor, pinning Ω
+        if (candidates & afo.locked).any():
+            candidates &= afo.locked
         if candidates.any() and gate > 0.0:
             rates = np.where(candidates, self.omega_bar, np.inf)
             lead = int(np.argmin(rates))
@@ -102,6 +113,14 @@ class SkillLearner:
             if lead != self.lead:  # keep s continuous when another oscillator leads
                 self.lead = lead
                 self._lead_offset = afo.signal_phase()[lead] - self.s
+        # Ω half a period ago: how far Ω moved since says whether it has settled (each rate is
+        # already a per-period mean, free of the 2θ ripple)
+        if gate > 0.0:
+            ring = self._Omega_ring
+            self._ring_i = (self._ring_i + 1) % len(ring)
+            ring[self._ring_i] = self.Omega
+            back = min(int(round(math.pi / (self.Omega * self.dt_learn))), len(ring) - 1)
+            self.Omega_before = ring[self._ring_i - back]
 
     # -- forgetting factor from the RLS error, P1 (27) ----------------------------------------
     def _update_lambda(self, target: np.ndarray, fit: np.ndarray, gate: float) -> None:
@@ -141,7 +160,7 @@ class SkillLearner:
         cfg = self.cfg.dmp
         gate = 1.0 - eta
         self.afo.step(p, eta, dt)
-        self._update_omega(gate)
+        self._update_omega(max(1.0 - eta / self.cfg.omega_commit_eta, 0.0))
         self.svf.step(p, dt)
         Omega = self.Omega
         # a slow lock (about two periods) of s onto the leading oscillator's phase, so that s
@@ -182,6 +201,7 @@ class SkillLearner:
             self.active.copy(),
             self.afo.err[:N_MOTION].copy(),
             self.afo.err[N_MOTION:].copy(),
+            abs(Omega - self.Omega_before) / Omega,
             self.lambda_fg.copy(),
         )
 
@@ -213,6 +233,8 @@ class SkillLearner:
         self.rls.W[:N_MOTION] = skill.w_motion
         self.rls.W[N_MOTION:] = skill.w_force
         self.Omega = skill.omega
+        self._Omega_ring[:] = skill.omega
+        self.Omega_before = skill.omega
         self.omega_bar[:] = skill.omega
         self.afo.omega[:] = skill.omega
         self.afo.rate[:] = skill.omega

@@ -1,0 +1,40 @@
+"""The paper scenario over Zenoh with two real processes, ``teleteach demo`` as a user runs it
+(issue 4, test 3): all five skills learned. 225 s in real time."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+
+def test_teleteach_demo_learns_all_five_skills_over_zenoh(tmp_path):
+    out = tmp_path / "demo"
+    result = subprocess.run(
+        [sys.executable, "-m", "teleteach", "demo", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-2000:] + result.stdout[-2000:]
+    results = json.loads((out / "results.json").read_text())
+    assert results["transport"] == "zenoh" and results["sim_s"] >= 224.0
+    rows = [
+        f"{s['name']}: learned {s['learned']}, cycles {s['cycles_to_learn']}, "
+        f"Ω {s['omega_learned']}, motion {s['motion_rmse_m']}, force {s['force_rmse_n']}"
+        for s in results["skills"]
+    ]
+    print("\n" + "\n".join(rows))
+    print("loop:", {r: results["loop"][r]["on_time_fraction"] for r in ("teacher", "student")})
+    assert [s["name"] for s in results["skills"]] == ["S1", "S2", "S3", "S4", "S5"]
+    for s in results["skills"]:
+        assert s["learned"], s
+        assert s["cycles_to_learn"] <= 8.0, s
+    names = {p.name.split("-t")[0] for p in (out / "skills").glob("*.msgpack")}
+    assert names == {"S1", "S2", "S3", "S4", "S5"}  # the student process saved each one
+    assert not results["passivity"]["diverged"]
+    assert "cycles" in result.stdout  # the per-skill table
