@@ -96,14 +96,6 @@ class PeerLink:
         age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s)
         return value + (age / (msg.t - prev.t)) * (value - getattr(prev, field))
 
-    def rate(self, msg: Message, field: str) -> np.ndarray:
-        """Rate of change of a vector field between the peer's last two messages (per second of
-        the peer's stamps), zero until there are two."""
-        prev = self.previous
-        if prev is None or msg is not self.last or msg.t <= prev.t:
-            return np.zeros_like(getattr(msg, field))
-        return (getattr(msg, field) - getattr(prev, field)) / (msg.t - prev.t)
-
     def publish(self, make: Callable[[int, float], Message]) -> None:
         self.transport.publish(encode(make(self.seq, self.clock())))
         self.seq += 1

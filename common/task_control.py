@@ -84,6 +84,46 @@ def inertial_wrench(dyn, xdd: np.ndarray) -> np.ndarray:
     return dyn.Lambda6 @ (a - dyn.dJdq)
 
 
+@dataclass(frozen=True)
+class ShapingConfig:
+    """Inertia shaping of a teleoperated robot to a light, decoupled apparent mass.
+
+    With the tool kept pointing down the Panda's translational inertia (the block of Λ₆) is
+    11.7 kg along x at the table with a −3.5 kg x-z coupling: a handle drawn in a circle bobs in
+    z, and the student's position channel (P1 (8)) pressed that into the sponge as ±1.6 N the
+    operator never applied. Both robots are shaped alike, so the operator's force f_h, fed to the
+    student in (8), still accelerates an identical robot (P1 §6.2.1: "two identical arms")."""
+
+    mass_kg: float | None = 8.0  # apparent mass m_d; None: the robot's own (4 kg went unstable)
+    cutoff_hz: float = 20.0  # low-pass of the measured acceleration
+
+    def __post_init__(self) -> None:
+        if self.mass_kg is not None and not 0.5 <= self.mass_kg <= 50.0:
+            raise ValueError(f"shaping.mass_kg must be in [0.5, 50] kg, got {self.mass_kg}")
+        if not 0.5 <= self.cutoff_hz <= 500.0:
+            raise ValueError(f"shaping.cutoff_hz must be in [0.5, 500] Hz, got {self.cutoff_hz}")
+
+
+class InertiaShaper:
+    """u = (Λ₆[:3, :3] − m_d I) ẍ, ẍ differenced from the measured tool velocity and low-passed:
+    the robot then answers a force as a mass m_d would (:class:`ShapingConfig`)."""
+
+    def __init__(self, cfg: ShapingConfig, dt: float, xd0: np.ndarray) -> None:
+        self.cfg = cfg
+        self.dt = dt
+        self._alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.cutoff_hz * dt)
+        self._xd_prev = np.array(xd0, dtype=float)
+        self.xdd = np.zeros(3)
+
+    def step(self, dyn, xd: np.ndarray) -> np.ndarray:
+        """The shaping force for this tick (zeros when off); call once per tick."""
+        self.xdd += self._alpha * ((xd - self._xd_prev) / self.dt - self.xdd)
+        self._xd_prev[:] = xd
+        if self.cfg.mass_kg is None:
+            return np.zeros(3)
+        return (dyn.Lambda6[:3, :3] - self.cfg.mass_kg * np.eye(3)) @ self.xdd
+
+
 def task_torque(
     dyn,
     f_task: np.ndarray,

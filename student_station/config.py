@@ -8,7 +8,7 @@ from common.liveliness import LinkConfig
 from common.messages import MessageLimits
 from common.panda import PandaConfig
 from common.sim import SceneConfig
-from common.task_control import Gains, PostureConfig
+from common.task_control import Gains, PostureConfig, ShapingConfig
 from student_station.autonomy import AutonomyConfig
 from student_station.force_control import ForceControlConfig
 from student_station.learner import LearnerConfig
@@ -40,12 +40,9 @@ class StudentConfig:
     tank: TankConfig = field(default_factory=TankConfig)  # passivates u_f,s (P1 ref [28])
     start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table
     teleop: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_t,s, D_t,s of P1 (8)
-    # Stiffness of (8) along z (the force-controlled direction) relative to x-y (1: P1 as
-    # printed; lower it to let the force channel f_d alone set the normal force)
-    teleop_z_ratio: float = 1.0
-    # feed the teacher's acceleration forward through Λ in (8), as (6) does for the reference
-    teleop_inertial: bool = True
-    teleop_accel_hz: float = 20.0  # low-pass of the teacher's differenced velocity
+    # in teleoperation the SR is shaped like the teacher's handle (same apparent mass), so the
+    # operator's force f_d of (8) accelerates an identical robot; keep it equal to the teacher's
+    shaping: ShapingConfig = field(default_factory=ShapingConfig)
     impedance: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_s, D_s of P1 (6)
     hold: Gains = field(default_factory=lambda: Gains(4000.0, 180.0))  # safe state: stiff hold
     sensing: SensingConfig = field(default_factory=SensingConfig)
@@ -60,12 +57,6 @@ class StudentConfig:
     def __post_init__(self) -> None:
         if self.eta is not None and not 0.0 <= self.eta <= 1.0:
             raise ValueError(f"eta must be in [0, 1], got {self.eta}")
-        if not 0.0 <= self.teleop_z_ratio <= 1.0:
-            raise ValueError(f"teleop_z_ratio must be in [0, 1], got {self.teleop_z_ratio}")
-        if not 0.5 <= self.teleop_accel_hz <= 500.0:
-            raise ValueError(
-                f"teleop_accel_hz must be in [0.5, 500] Hz, got {self.teleop_accel_hz}"
-            )
         if not 1.0 <= self.trace_hz <= 1000.0:
             raise ValueError(f"trace_hz must be in [1, 1000], got {self.trace_hz}")
         if not self.metrics_settle_s >= 0.0:

@@ -11,18 +11,12 @@ from common.task_control import Gains
 
 
 def teleop_force(
-    x_d: np.ndarray,
-    xd_d: np.ndarray,
-    f_d: np.ndarray,
-    x: np.ndarray,
-    xd: np.ndarray,
-    g: Gains,
-    k_scale: np.ndarray | float = 1.0,
+    x_d: np.ndarray, xd_d: np.ndarray, f_d: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains
 ) -> np.ndarray:
-    """u_t,s: track the teacher by position and force, P1 (8), the stiffness scaled per axis by
-    ``k_scale``. The feed-forward of the teacher's acceleration is added by the station with
-    that of the reference (see :func:`common.task_control.inertial_wrench`)."""
-    return k_scale * g.k_n_m * (x_d - x) + g.d_n_s_m * (xd_d - xd) + f_d
+    """u_t,s: track the teacher by position and force, P1 (8). No inertial feed-forward: f_d,
+    the operator's force on an identical (identically shaped) robot, already carries it; adding
+    Λ ẍ_t counted it twice (x-y tracking 0.12 → 2.8 mm)."""
+    return g.k_n_m * (x_d - x) + g.d_n_s_m * (xd_d - xd) + f_d
 
 
 def impedance_force(

@@ -13,7 +13,6 @@ feed-forward. When the teacher is back, the coupling ramps in again without any 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -22,7 +21,7 @@ from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.robot import Robot
 from common.station_base import Divergence, PeerLink, StationClock, rms
-from common.task_control import inertial_wrench
+from common.task_control import InertiaShaper, inertial_wrench
 from common.trace import Trace
 from common.transport import Transport
 from student_station.autonomy import AutonomyLaw
@@ -92,10 +91,9 @@ class StudentStation(StationClock):
         self.force_pid = ForcePID(cfg.force)
         self.tank = EnergyTank(cfg.tank)
         self.tank_scale = 1.0
-        self._xdd_t = np.zeros(3)  # the teacher's acceleration, low-passed
-        self._k_scale = np.array([1.0, 1.0, cfg.teleop_z_ratio])
-        self._moment: np.ndarray | None = None  # feed-forward moment of the blended motion
-        self._xdd_alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.teleop_accel_hz * self.dt)
+        self._moment: np.ndarray | None = None  # feed-forward moment of the reference
+        self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
+        self._shaping = np.zeros(3)
         self.on_autonomous = on_autonomous
         self._armed = skill is None  # a started-from skill is not saved again
         self.skills_saved = 0
@@ -149,6 +147,7 @@ class StudentStation(StationClock):
             self.x_hold = robot.x.copy()
         teacher = link.last if link.present else TEACHER_IDLE
         x, xd = robot.x, robot.xd
+        self._shaping = self.shaper.step(robot.dyn, xd)  # every tick: its filter stays current
         # nothing is demonstrated while the teacher is away: learning is frozen (η = 1 for it)
         ref = self.reference.step(x, xd, self.f_ext, self.eta if link.present else 1.0, self.dt)
         if not all(np.isfinite(v).all() for v in ref):  # never let it reach the controller
@@ -203,13 +202,7 @@ class StudentStation(StationClock):
         x, xd = robot.x, robot.xd
         f_d = link.held(teacher, "f_h")  # the operator's force on the TR, f_d,s
         u_t = teleop_force(
-            link.held_position(teacher),
-            link.held(teacher, "xd"),
-            f_d,
-            x,
-            xd,
-            cfg.teleop,
-            self._k_scale,
+            link.held_position(teacher), link.held(teacher, "xd"), f_d, x, xd, cfg.teleop
         )
         if w >= 1.0:
             self.eta = self.autonomy.step(f_d, ref, x, self.f_ext, dt)
@@ -224,12 +217,9 @@ class StudentStation(StationClock):
             eta * u_f, xd, dissipated, dt, mobility=robot.dyn.Lambda_inv
         )
         u = blend(eta, u_m, u_t) + u_f  # P1 (4)-(5)
-        # the feed-forward M_c ẍ + C_c ẋ of (6) for the blended motion: the reference's, and in
-        # (8) the teacher's (its velocity differenced between messages, low-passed)
-        self._xdd_t += self._xdd_alpha * (link.rate(teacher, "xd") - self._xdd_t)
-        xdd_t = self._xdd_t if cfg.teleop_inertial else np.zeros(3)
-        ff = inertial_wrench(robot.dyn, eta * ref.xdd_ref + (1.0 - eta) * xdd_t)
-        u = u + ff[:3]
+        # u_m's feed-forward M_c ẍ_ref + C_c ẋ_ref of (6), and u_t's inertia shaping (8)
+        ff = eta * inertial_wrench(robot.dyn, ref.xdd_ref)
+        u = u + ff[:3] + (1.0 - eta) * self._shaping
         self._moment = ff[3:]
         if w < 1.0:  # ramping in: blend from the safe hold
             u = u + (1.0 - w) * (hold_force(self.x_hold, x, xd, cfg.hold) - u)

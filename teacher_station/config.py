@@ -8,7 +8,7 @@ from common.liveliness import LinkConfig
 from common.messages import MessageLimits
 from common.panda import PandaConfig
 from common.sim import SceneConfig
-from common.task_control import Gains, PostureConfig
+from common.task_control import Gains, PostureConfig, ShapingConfig
 from teacher_station.operator import OperatorConfig
 
 
@@ -17,9 +17,7 @@ class TeacherConfig:
     start_z_m: float = 0.22  # handle height at start; x-y start at the scenario's centre
     pd_plus: Gains = field(default_factory=lambda: Gains(1500.0, 80.0))  # K_t, D_t of P1 (2)
     render_gain: float = 1.0  # scale of the rendered remote contact force
-    # apparent mass of the handle under inertia shaping (see the station); None: the TR's own
-    handle_mass_kg: float | None = 8.0
-    decouple_hz: float = 20.0  # low-pass of the measured handle acceleration
+    shaping: ShapingConfig = field(default_factory=ShapingConfig)  # the handle's apparent mass
     hold: Gains = field(default_factory=lambda: Gains(300.0, 40.0))  # handle safe state
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     panda: PandaConfig = field(default_factory=PandaConfig)
@@ -32,10 +30,6 @@ class TeacherConfig:
     def __post_init__(self) -> None:
         if not 0.0 <= self.render_gain <= 2.0:
             raise ValueError(f"render_gain must be in [0, 2], got {self.render_gain}")
-        if self.handle_mass_kg is not None and not 0.5 <= self.handle_mass_kg <= 50.0:
-            raise ValueError(f"handle_mass_kg must be in [0.5, 50] kg, got {self.handle_mass_kg}")
-        if not 0.5 <= self.decouple_hz <= 500.0:
-            raise ValueError(f"decouple_hz must be in [0.5, 500] Hz, got {self.decouple_hz}")
         if not 0.0 < self.start_z_m < 1.0:
             raise ValueError(f"start_z_m must be in (0, 1) m, got {self.start_z_m}")
         if not 1.0 <= self.trace_hz <= 1000.0:

@@ -8,8 +8,6 @@ ramps in again without any restart.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from common.loop import SectionTimer
@@ -17,6 +15,7 @@ from common.messages import StudentState, TeacherState
 from common.robot import Robot
 from common.scenario import Scenario
 from common.station_base import Divergence, PeerLink, StationClock
+from common.task_control import InertiaShaper
 from common.trace import Trace
 from common.transport import Transport
 from teacher_station.config import TeacherConfig
@@ -55,9 +54,7 @@ class TeacherStation(StationClock):
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(start))
         self.f_h = np.zeros(3)
-        self._xd_prev = self.robot.xd.copy()
-        self._xdd = np.zeros(3)  # the handle's acceleration, low-passed
-        self._xdd_alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.decouple_hz * self.dt)
+        self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
             {
@@ -114,19 +111,7 @@ class TeacherStation(StationClock):
         else:
             u_remote = np.zeros(3)
             u = hold_force(self.x_hold, x, xd, self.cfg.hold)
-        if self.cfg.handle_mass_kg is not None:
-            # Inertia shaping of the handle to a light, decoupled mass m_d: u += (Λ − m_d I) ẍ,
-            # ẍ differenced from the measured velocity and low-passed. The TR's own task inertia
-            # (11.7 kg along x, a −3.5 kg x-z coupling, with the orientation held) made the
-            # operator's 600 N/m hand resonate near 7 rad/s (the 2nd harmonic of a slow
-            # figure-eight came out 20% too large) and bobbed the handle 0.8 mm in z as it drew
-            # a circle, which the SR's position channel (P1 (8)) pressed into the sponge as
-            # ±1.6 N the operator never applied.
-            xdd = (xd - self._xd_prev) / self.dt
-            self._xdd += self._xdd_alpha * (xdd - self._xdd)
-            shaping = robot.dyn.Lambda6[:3, :3] - self.cfg.handle_mass_kg * np.eye(3)
-            u = u + shaping @ self._xdd
-        self._xd_prev = xd.copy()
+        u = u + self.shaper.step(robot.dyn, xd)  # the handle as a light, decoupled mass
         robot.command(u)
         timer.lap(CONTROL)
         link.publish(self._message)
