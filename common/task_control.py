@@ -115,9 +115,11 @@ class InertiaShaper:
         self._xd_prev = np.array(xd0, dtype=float)
         self.xdd = np.zeros(3)
 
-    def step(self, dyn, xd: np.ndarray) -> np.ndarray:
-        """The shaping force for this tick (zeros when off); call once per tick."""
-        self.xdd += self._alpha * ((xd - self._xd_prev) / self.dt - self.xdd)
+    def step(self, dyn, xd: np.ndarray, elapsed: float | None = None) -> np.ndarray:
+        """The shaping force for this tick (zeros when off); call once per tick, with the time
+        ``elapsed`` since the last call if it was not one period (ticks coasted through)."""
+        h = self.dt if elapsed is None else elapsed
+        self.xdd += self._alpha * ((xd - self._xd_prev) / h - self.xdd)
         self._xd_prev[:] = xd
         if self.cfg.mass_kg is None:
             return np.zeros(3)

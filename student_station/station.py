@@ -92,6 +92,7 @@ class StudentStation(StationClock):
         self.tank = EnergyTank(cfg.tank)
         self.tank_scale = 1.0
         self._moment: np.ndarray | None = None  # feed-forward moment of the reference
+        self._coasted = 0  # ticks coasted through since the last tick
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         self._shaping = np.zeros(3)
         self.on_autonomous = on_autonomous
@@ -147,7 +148,9 @@ class StudentStation(StationClock):
             self.x_hold = robot.x.copy()
         teacher = link.last if link.present else TEACHER_IDLE
         x, xd = robot.x, robot.xd
-        self._shaping = self.shaper.step(robot.dyn, xd)  # every tick: its filter stays current
+        # every tick, so its filter stays current (over the ticks coasted through, if any)
+        self._shaping = self.shaper.step(robot.dyn, xd, (1 + self._coasted) * self.dt)
+        self._coasted = 0
         # nothing is demonstrated while the teacher is away: learning is frozen (η = 1 for it)
         ref = self.reference.step(x, xd, self.f_ext, self.eta if link.present else 1.0, self.dt)
         if not all(np.isfinite(v).all() for v in ref):  # never let it reach the controller
@@ -244,6 +247,7 @@ class StudentStation(StationClock):
     def coast(self, n: int) -> None:
         self.robot.coast(n)
         self.k += n
+        self._coasted += n
         self._disturbed_at = self.clock()
 
     def _message(self, seq: int, t: float) -> StudentState:

@@ -54,6 +54,7 @@ class TeacherStation(StationClock):
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(start))
         self.f_h = np.zeros(3)
+        self._coasted = 0  # ticks coasted through since the last tick
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
@@ -111,7 +112,9 @@ class TeacherStation(StationClock):
         else:
             u_remote = np.zeros(3)
             u = hold_force(self.x_hold, x, xd, self.cfg.hold)
-        u = u + self.shaper.step(robot.dyn, xd)  # the handle as a light, decoupled mass
+        # the handle as a light, decoupled mass (its acceleration over any ticks coasted through)
+        u = u + self.shaper.step(robot.dyn, xd, (1 + self._coasted) * self.dt)
+        self._coasted = 0
         robot.command(u)
         timer.lap(CONTROL)
         link.publish(self._message)
@@ -140,6 +143,7 @@ class TeacherStation(StationClock):
     def coast(self, n: int) -> None:
         self.robot.coast(n)
         self.k += n
+        self._coasted += n
 
     def _message(self, seq: int, t: float) -> TeacherState:
         return TeacherState(seq, t, self.robot.x, self.robot.xd, self.f_h)
