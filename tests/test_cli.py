@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
@@ -114,3 +115,26 @@ def test_demo_exits_non_zero_with_the_reason_when_a_station_dies(tmp_path):
     assert result.returncode != 0
     text = result.stdout + result.stderr
     assert "teacher station exited" in text and "render_gain" in text
+
+
+def test_experiment_writes_results_per_run_and_a_summary(tmp_path):
+    out = tmp_path / "exp"
+    result = run_cli(
+        "experiment", "--transport", "inproc", "--seeds", "2", "--duration", "2", "--out", str(out)
+    )
+    assert result.returncode == 0, result.stderr
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    assert [r["seed"] for r in rows] == ["0", "1"]
+    for seed in (0, 1):
+        res = json.loads((out / f"inproc-seed{seed}" / "results.json").read_text())
+        assert res["seed"] == seed and res["transport"] == "inproc"
+        assert res["sim_s"] == pytest.approx(2.0, abs=0.01)
+        assert [s["name"] for s in res["skills"]] == ["S1", "S2", "S3", "S4", "S5"]
+        assert not any(s["learned"] for s in res["skills"])  # 2 s: nothing can be learned yet
+    assert "cycles" in result.stdout  # the per-skill table
+
+
+def test_experiment_refuses_an_unknown_transport(tmp_path):
+    result = run_cli("experiment", "--transport", "carrier-pigeon", "--out", str(tmp_path))
+    assert result.returncode == 2
+    assert "inproc or zenoh" in result.stderr
