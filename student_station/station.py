@@ -43,6 +43,7 @@ SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 RECOVERY_S = 0.05  # after a stall or stale data, ticks count as disturbed for this long
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
+AUTONOMY_HOLD_S = 0.2  # η is held this long after a stall
 ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned (SPEC §6) and is saved
 # η must fall below this (the human has taken the lead back: a new demonstration) before the
 # next save; a dip that bounces back to 1 (seen at 0.5-0.7 when the operator's first push of a
@@ -93,6 +94,7 @@ class StudentStation(StationClock):
         self.tank_scale = 1.0
         self._moment: np.ndarray | None = None  # feed-forward moment of the reference
         self._coasted = 0  # ticks coasted through since the last tick
+        self._stalled_at = float("-inf")  # clock time of the last stall coasted through
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         self._shaping = np.zeros(3)
         self.on_autonomous = on_autonomous
@@ -207,7 +209,10 @@ class StudentStation(StationClock):
         u_t = teleop_force(
             link.held_position(teacher), link.held(teacher, "xd"), f_d, x, xd, cfg.teleop
         )
-        if w >= 1.0:
+        # η is held while the coupling ramps in, and for a moment after this station coasted
+        # through a stall: the errors the stall left say nothing of intention or confidence
+        # (a 90 ms VM stall in hands-off took η from 1 to 0.71 over Zenoh)
+        if w >= 1.0 and self.clock() - self._stalled_at > AUTONOMY_HOLD_S:
             self.eta = self.autonomy.step(f_d, ref, x, self.f_ext, dt)
             self._check_autonomous()
         eta = self.eta
@@ -248,6 +253,7 @@ class StudentStation(StationClock):
         self.robot.coast(n)
         self.k += n
         self._coasted += n
+        self._stalled_at = self.clock()
         self._disturbed_at = self.clock()
 
     def _message(self, seq: int, t: float) -> StudentState:

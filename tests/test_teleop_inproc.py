@@ -13,6 +13,7 @@ from common.loop import LoopStats
 from common.messages import TeacherState, encode
 from common.scenario import parse_scenario
 from common.transport import InprocBus
+from student_station.autonomy import AutonomyConfig
 from student_station.config import StudentConfig
 from student_station.reference import Reference
 from student_station.station import StudentStation
@@ -229,3 +230,18 @@ def test_the_student_learns_the_teleoperated_skill_online(paper):
     f = tr["f_ref"][late, 2]
     assert -14.0 < f.mean() < -10.0 and np.ptp(f) > 8.0  # and presses with its force profile
     assert run.student.report()["bad_references"] == 0
+
+
+def test_eta_is_held_for_a_moment_after_the_station_coasts_through_a_stall(paper):
+    """A VM stall leaves tracking errors that are not the operator's intention: η waits."""
+    cfg = StudentConfig(learn=False, autonomy=AutonomyConfig(eta0=0.5))
+    pair = Pair(only_s1(paper), cfg)
+    pair.run(0.52)  # coupled after the 0.5 s ramp: the law moves η
+    eta = pair.student.eta
+    assert eta != 0.5
+    pair.student.coast(90)  # the world runs on under the last torque, as in a 90 ms stall
+    pair.teacher.coast(90)
+    pair.run(0.1)
+    assert pair.student.eta == eta  # held ...
+    pair.run(0.2)
+    assert pair.student.eta != eta  # ... then the law runs again
