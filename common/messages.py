@@ -17,7 +17,7 @@ import numpy as np
 
 from common.errors import MessageError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: the teacher's e_in_f (TDPA force channel)
 KINDS = ("teacher", "student")
 
 #: Rejections of the content of one message (SPEC §6 ``rejected``).
@@ -64,6 +64,7 @@ class TeacherState(_Message):
     f_h: np.ndarray  # operator force on the TR, N
     e_in: float = 0.0  # TDPA: cumulative energy into the channel at this port, J (>= 0)
     e_out: float = 0.0  # TDPA: cumulative energy out of the channel at this port, J (>= 0)
+    e_in_f: float = 0.0  # TDPA: cumulative energy into the forwarded-force channel, J (>= 0)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -130,6 +131,7 @@ class MessageLimits:
             "omega": (0.0, float(self.max_omega_rad_s)),
             "e_in": e,
             "e_out": e,
+            "e_in_f": e,
         }
         object.__setattr__(self, "_bounds", bounds)
 
@@ -146,6 +148,7 @@ _LAYOUT = {
         "f_h": "vector",
         "e_in": "scalar",
         "e_out": "scalar",
+        "e_in_f": "scalar",
     },
     "student": {
         "seq": "seq",
@@ -179,6 +182,7 @@ def encode(msg: Message) -> bytes:
                 "f_h": msg.f_h.tolist(),
                 "e_in": float(msg.e_in),
                 "e_out": float(msg.e_out),
+                "e_in_f": float(msg.e_in_f),
             }
         )
     if type(msg) is StudentState:

@@ -6,16 +6,18 @@ import numpy as np
 
 from common.scenario import Scenario
 from common.skill_metrics import skill_metrics
+from netem.spec import NetemProfile, parse_profile
 
-NETEM_NONE = {
-    "delay_ms": 0.0,
-    "jitter_ms": 0.0,
-    "loss": 0.0,
-    "burst": 0.0,
-    "dup": 0.0,
-    "reorder": 0.0,
-    "rate_mbit": None,
-}
+
+def netem_entry(profile: NetemProfile | None) -> dict:
+    """results.json ``netem``: the teacher→student settings at top level (SPEC §6), the
+    profile's label, and the student→teacher settings."""
+    profile = profile or parse_profile("none")
+    return {
+        **profile.to_student.to_dict(),
+        "label": profile.label,
+        "to_teacher": profile.to_teacher.to_dict(),
+    }
 
 
 def _skill_entries(scenario: Scenario) -> list[dict]:
@@ -73,7 +75,29 @@ def _network(teacher: dict, student: dict) -> dict:
         "late": t["late"] + s["late"],
         "mean_delay_ms": sum(w * m for w, m in weights) / total if total else None,
         "p99_delay_ms": max(p99s) if p99s else None,
+        # what each direction's netem did (None: not impaired)
+        "impairment": {
+            "to_student": s.get("impairment"),
+            "to_teacher": t.get("impairment"),
+        },
     }
+
+
+def _passivity(teacher: dict, student: dict, diverged: bool) -> dict:
+    """TDPA figures (common.passivity): the lowest energy either end observed in the channel
+    (E_in,peer − E_out: negative means the channel put out energy it never took in), the
+    passivity controllers' dissipation, and the two-port's own balance at the end."""
+    t, s = teacher.get("tdpa"), student.get("tdpa")
+    out = {"min_channel_energy_j": None, "dissipated_j": 0.0}
+    if t is not None and s is not None:
+        out = {
+            "min_channel_energy_j": min(t["min_observed_j"], s["min_observed_j"]),
+            "dissipated_j": t["dissipated_j"] + s["dissipated_j"],
+            "channel_energy_j": t["e_in_j"] + s["e_in_j"] - t["e_out_j"] - s["e_out_j"],
+            "teacher": t,
+            "student": s,
+        }
+    return {**out, "diverged": diverged, "tank": student.get("tank")}
 
 
 def _loop(teacher: dict, student: dict) -> dict:
@@ -96,24 +120,21 @@ def build_results(
     student: dict,
     wall_s: float,
     netem: dict | None = None,
-    tdpa: bool = False,
     skills: list[dict] | None = None,
 ) -> dict:
+    """``netem``: the profile's description (:func:`netem_summary`); TDPA on/off is read from
+    the stations' reports (both ends must run it)."""
+    tdpa = all(r.get("tdpa", {}).get("enabled", False) for r in (teacher, student))
     diverged = teacher["bounds"]["diverged"] or student["bounds"]["diverged"]
     return {
         "scenario": scenario.name,
         "transport": transport,
         "seed": seed,
-        "netem": dict(netem if netem is not None else NETEM_NONE),
+        "netem": netem if netem is not None else netem_entry(None),
         "tdpa": tdpa,
         "skills": skills if skills is not None else _skill_entries(scenario),
         "teleop": student["teleop"],
-        "passivity": {
-            "min_channel_energy_j": None,
-            "dissipated_j": 0.0,
-            "diverged": diverged,
-            "tank": student.get("tank"),
-        },
+        "passivity": _passivity(teacher, student, diverged),
         "network": _network(teacher, student),
         "loop": _loop(teacher, student),
         "events": {

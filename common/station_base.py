@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,14 +17,19 @@ from common.liveliness import LinkConfig, PeerMonitor
 from common.messages import Message, MessageLimits, Receiver, encode
 from common.transport import Transport, peer_of
 
+if TYPE_CHECKING:
+    from netem.model import Impairment
+
 _log = logging.getLogger("teleteach.link")
+DELAY_EWMA = 0.002  # weight of each accepted message in PeerLink.delay_s (0.5 s at 1 kHz)
 
 
 class PeerLink:
     """Receives and validates the peer's messages, tracks its presence, publishes ours.
 
     ``clock`` gives the time base of stamps, delays and the liveliness timeout (simulated time in
-    lockstep, wall time in real time).
+    lockstep, wall time in real time). ``impairment`` (netem) sits between the transport and the
+    validator on the incoming direction, so its delays are in this station's time base.
     """
 
     def __init__(
@@ -33,8 +39,10 @@ class PeerLink:
         link: LinkConfig,
         limits: MessageLimits,
         clock: Callable[[], float],
+        impairment: Impairment | None = None,
     ) -> None:
         self.role = role
+        self.impairment = impairment  # netem on the incoming direction, on this station's clock
         self.transport = transport
         self.cfg = link
         self.clock = clock
@@ -46,16 +54,26 @@ class PeerLink:
         self.unheard = 0  # published while it was not
         self.seq = 0
         self.coupled_since = float("inf")  # clock time the current presence began
+        self.delay_s: float | None = None  # recent one-way delay (stamp to acceptance), EWMA
         self._foh_max_s = 1e-3 * link.foh_max_ms
 
     def poll(self) -> str | None:
         """Take every pending message; returns "present" / "lost" when presence changes."""
         now = self.clock()
-        for payload in self.transport.drain():
+        payloads = self.transport.drain()
+        if self.impairment is not None:
+            for payload in payloads:
+                self.impairment.offer(payload, now)
+            payloads = self.impairment.release(now)
+        for payload in payloads:
             msg = self.receiver.accept(payload, now)
             if msg is not None:
                 self.previous, self.last = self.last, msg
                 self.monitor.on_valid(now)
+                d = now - msg.t
+                self.delay_s = (
+                    d if self.delay_s is None else self.delay_s + DELAY_EWMA * (d - self.delay_s)
+                )
         event = self.monitor.update(now, self.transport.peer_token_alive())
         if event == "present":
             self.coupled_since = now
@@ -80,21 +98,26 @@ class PeerLink:
         s = min(max((self.clock() - self.coupled_since) / ramp, 0.0), 1.0)
         return s * s * (3.0 - 2.0 * s)
 
-    def held_position(self, msg: Message) -> np.ndarray:
+    def held_position(self, msg: Message, max_s: float | None = None) -> np.ndarray:
         """The peer's position carried forward from its stamp to now with its velocity
-        (first-order hold), for at most ``foh_max_ms``."""
-        age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s)
+        (first-order hold), for at most ``max_s`` (default ``foh_max_ms``)."""
+        cap = self._foh_max_s if max_s is None else max_s
+        age = min(max(self.clock() - msg.t, 0.0), cap)
         return msg.x + age * msg.xd
 
     def held(self, msg: Message, field: str) -> np.ndarray:
         """Any vector field of the peer's last message carried forward to now at the rate seen
-        between its last two messages (first-order hold, at most ``foh_max_ms``)."""
+        between its last two messages (first-order hold, at most ``foh_max_ms`` and at most
+        the gap between those two messages)."""
         value = getattr(msg, field)
         prev = self.previous
         if prev is None or msg is not self.last or msg.t <= prev.t:
             return value
-        age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s)
-        return value + (age / (msg.t - prev.t)) * (value - getattr(prev, field))
+        # never further ahead than the gap between those two: a step (the operator letting go)
+        # carried forward over a 5 ms hold would overshoot five times
+        gap = msg.t - prev.t
+        age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s, gap)
+        return value + (age / gap) * (value - getattr(prev, field))
 
     def publish(self, make: Callable[[int, float], Message]) -> None:
         self.transport.publish(encode(make(self.seq, self.clock())))
@@ -109,6 +132,8 @@ class PeerLink:
         s["sent"] = self.sent
         s["unheard"] = self.unheard
         s["events"] = [{"t": t, "event": e} for t, e in self.monitor.events]
+        if self.impairment is not None:
+            s["impairment"] = self.impairment.stats()
         return s
 
 

@@ -1,1 +1,25 @@
-"""netem."""
+"""Network impairment between the stations (SPEC §9): the spec and the per-direction model."""
+
+from netem.model import REORDER_HOLD_S, Impairment, K
+from netem.spec import (
+    NULL,
+    NetemConfig,
+    NetemError,
+    NetemProfile,
+    from_table,
+    parse_profile,
+    parse_spec,
+)
+
+__all__ = [
+    "K",
+    "NULL",
+    "REORDER_HOLD_S",
+    "Impairment",
+    "NetemConfig",
+    "NetemError",
+    "NetemProfile",
+    "from_table",
+    "parse_profile",
+    "parse_spec",
+]

@@ -19,11 +19,13 @@ import numpy as np
 
 from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
+from common.passivity import StudentPassivity
 from common.robot import Robot
 from common.station_base import Divergence, PeerLink, StationClock, rms
 from common.task_control import InertiaShaper, inertial_wrench
 from common.trace import Trace
 from common.transport import Transport
+from netem.model import Impairment
 from student_station.autonomy import AutonomyLaw
 from student_station.config import StudentConfig
 from student_station.controller import blend, hold_force, impedance_force, teleop_force
@@ -63,6 +65,7 @@ class StudentStation(StationClock):
         trace_capacity: int = 360_000,
         skill: Skill | None = None,
         on_autonomous: Callable[[Skill, float], None] | None = None,
+        impairment: Impairment | None = None,
     ) -> None:
         """``skill``: start from a saved skill, autonomous (η = 1) once the teacher is there.
         ``on_autonomous(skill, t)`` is called with the learned skill each time η reaches 0.99
@@ -73,7 +76,7 @@ class StudentStation(StationClock):
         self.k = 0  # ticks and coasted steps so far
         self.clock_origin = 0.0  # see clock()
         self.timer = SectionTimer(SECTIONS)
-        self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
+        self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock, impairment)
         if reference is None:
             if cfg.learn or skill is not None:
                 reference = LearnerReference(cfg.learner, self.dt, skill)
@@ -92,6 +95,7 @@ class StudentStation(StationClock):
         self.force_pid = ForcePID(cfg.force)
         self.tank = EnergyTank(cfg.tank)
         self.tank_scale = 1.0
+        self.tdpa = StudentPassivity(cfg.tdpa)
         self._moment: np.ndarray | None = None  # feed-forward moment of the reference
         self._coasted = 0  # ticks coasted through since the last tick
         self._stalled_at = float("-inf")  # clock time of the last stall coasted through
@@ -132,6 +136,11 @@ class StudentStation(StationClock):
                 "I_s": 1,
                 "tank_j": 1,
                 "tank_scale": 1,
+                "tdpa_e_in": 1,
+                "tdpa_e_out": 1,
+                "tdpa_observed": 1,
+                "tdpa_beta": 1,
+                "tdpa_drift": 3,
             },
             every,
             trace_capacity,
@@ -148,6 +157,9 @@ class StudentStation(StationClock):
         timer.lap(MESSAGING)
         if event == "lost" or (event is None and not link.present and self.k == 0):
             self.x_hold = robot.x.copy()
+            self.tdpa.reset_drift()
+        elif event == "present":  # observe the channel's energy from the peer's first message
+            self.tdpa.restart(link.last.e_in, link.last.e_in_f)
         teacher = link.last if link.present else TEACHER_IDLE
         x, xd = robot.x, robot.xd
         # every tick, so its filter stays current (over the ticks coasted through, if any)
@@ -193,6 +205,11 @@ class StudentStation(StationClock):
                 I_s=self.autonomy.terms[2],
                 tank_j=self.tank.level_j,
                 tank_scale=self.tank_scale,
+                tdpa_e_in=self.tdpa.port.e_in,
+                tdpa_e_out=self.tdpa.port.e_out,
+                tdpa_observed=min(self.tdpa.port.observed_j, self.tdpa.force_port.observed_j),
+                tdpa_beta=self.tdpa.beta,
+                tdpa_drift=self.tdpa.drift,
             )
         timer.lap(LOGGING)
         robot.step()
@@ -206,9 +223,24 @@ class StudentStation(StationClock):
         robot, link, cfg, dt = self.robot, self.link, self.cfg, self.dt
         x, xd = robot.x, robot.xd
         f_d = link.held(teacher, "f_h")  # the operator's force on the TR, f_d,s
-        u_t = teleop_force(
-            link.held_position(teacher), link.held(teacher, "xd"), f_d, x, xd, cfg.teleop
+        # the teacher's velocity and force through the passivity controllers (TDPA); the
+        # admittance controller's drift is carried in the position reference
+        drift, xd_d, damping = self.tdpa.step(
+            link.held(teacher, "xd"),
+            f_d,
+            self.f_ext,
+            xd,
+            w * (1.0 - self.eta),
+            teacher.e_in,
+            teacher.e_in_f,
+            dt,
         )
+        # the teacher's position in the table's plane predicted over the link's delay (its
+        # normal is held only over the first-order hold: the contact's loop stays as it is)
+        x_d = link.held_position(teacher)
+        x_d[:2] = link.held_position(teacher, cfg.motion_prediction_s)[:2]
+        u_t = teleop_force(x_d + drift, xd_d, f_d, x, xd, cfg.teleop)
+        u_t = u_t + damping / max(1.0 - self.eta, 1e-3)  # (1 − η) u_t then carries −α ẋ_s
         # η is held while the coupling ramps in, and for a moment after this station coasted
         # through a stall: the errors the stall left say nothing of intention or confidence
         # (a 90 ms VM stall in hands-off took η from 1 to 0.71 over Zenoh)
@@ -257,7 +289,7 @@ class StudentStation(StationClock):
         self._disturbed_at = self.clock()
 
     def _message(self, seq: int, t: float) -> StudentState:
-        r = self.robot
+        r, port = self.robot, self.tdpa.port
         return StudentState(
             seq,
             t,
@@ -268,6 +300,8 @@ class StudentStation(StationClock):
             self._ref.x_ref,
             self._ref.f_ref,
             self._ref.omega,
+            port.e_in,
+            port.e_out,
         )
 
     def _accumulate(self, teacher: TeacherState) -> None:
@@ -304,6 +338,7 @@ class StudentStation(StationClock):
             "bad_references": self.bad_references,
             "autonomy_reached": self.skills_saved,
             "tank": self.tank.state(),
+            "tdpa": {"enabled": self.cfg.tdpa.enabled, **self.tdpa.state()},
             "sections_us": self.timer.summary_us(),
             "teleop": {
                 "xy_rmse_m": rms(self._sq[0], self._n_sq),

@@ -7,20 +7,17 @@ import numpy as np
 from common.task_control import Gains
 
 
-def teacher_force(
-    eta: float,
-    x_s: np.ndarray,
-    xd_s: np.ndarray,
-    f_ext_s: np.ndarray,
-    x: np.ndarray,
-    xd: np.ndarray,
-    g: Gains,
-    render_gain: float = 1.0,
+def pull_force(
+    eta: float, x_s: np.ndarray, xd_s: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains
 ) -> np.ndarray:
-    """η u_t + rendered contact: the η-gated PD+ pull towards the SR, P1 (1)-(2), plus the SR's
-    contact reaction (−f_ext,s: the table pushes back on the operator's hand)."""
-    u_t = g.k_n_m * (x_s - x) + g.d_n_s_m * (xd_s - xd)
-    return eta * u_t - render_gain * f_ext_s
+    """η u_t: the η-gated PD+ pull of the TR towards the SR, P1 (1)-(2). The TR's full command
+    adds the rendered contact, :func:`render_force`."""
+    return eta * (g.k_n_m * (x_s - x) + g.d_n_s_m * (xd_s - xd))
+
+
+def render_force(f_ext_s: np.ndarray, render_gain: float = 1.0) -> np.ndarray:
+    """The SR's contact reaction on the handle: −f_ext,s (the table pushes back on the hand)."""
+    return -render_gain * f_ext_s
 
 
 def hold_force(x_hold: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains) -> np.ndarray:

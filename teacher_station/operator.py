@@ -29,11 +29,25 @@ class OperatorConfig:
 
     approach_s: float = 1.0  # s, blend from the grasp point to the shape (and force from 0)
     z_damping: float | None = None  # N s/m on the handle's vertical velocity; None: scenario's
+    # A hand presses with fz, but it does not follow a handle that gives way further than its
+    # reach: beyond reach_m of vertical travel from where it grasped the handle the arm stiffens
+    # (reach_stiffness, N/m). Never reached in a demonstration on a LAN (the handle moves by the
+    # sponge's few mm); over a long delay the handle would otherwise fall until the remote
+    # contact is felt a round trip later.
+    reach_m: float = 0.1
+    reach_stiffness: float = 1000.0
 
     def __post_init__(self) -> None:
         if not (_is_real(self.approach_s) and self.approach_s >= 0.0):
             raise ConfigError(
                 f"operator.approach_s: must be a number >= 0 s, got {self.approach_s!r}"
+            )
+        if not (_is_real(self.reach_m) and self.reach_m > 0.0):
+            raise ConfigError(f"operator.reach_m: must be a number > 0 m, got {self.reach_m!r}")
+        if not (_is_real(self.reach_stiffness) and 0.0 <= self.reach_stiffness <= 1e5):
+            raise ConfigError(
+                "operator.reach_stiffness: must be a number in [0, 1e5] N/m, got "
+                f"{self.reach_stiffness!r}"
             )
         zd = self.z_damping
         if zd is not None and not (_is_real(zd) and 0.0 <= zd <= 1e3):
@@ -96,6 +110,7 @@ class ScriptedOperator:
         self._windows = [(s.t_start, s.t_hands_off, s.t_end) for s in scenario.skills]
         self._grasp_skill = -1
         self._x_grasp = np.zeros(2)
+        self._z_grasp = 0.0
 
     def _locate(self, t: float) -> int:
         for i, (t0, _, t1) in enumerate(self._windows):
@@ -115,6 +130,7 @@ class ScriptedOperator:
         if self._grasp_skill != i:  # first tick of this demo: grasp the handle where it is
             self._grasp_skill = i
             self._x_grasp = np.array(x_t[:2], dtype=float)
+            self._z_grasp = float(x_t[2])
         shape = self._shapes[i]
         kt = shape.k * theta
         c, s = np.cos(kt), np.sin(kt)
@@ -131,4 +147,7 @@ class ScriptedOperator:
         f_h = np.empty(3)
         f_h[:2] = self.stiffness * (x_hand - x_t[:2]) + self.damping * (xd_hand - xd_t[:2])
         f_h[2] = w * (value[2] - self.z_damping * xd_t[2])
+        travel = x_t[2] - self._z_grasp  # the arm's reach: stiff beyond ± reach_m
+        if abs(travel) > self.cfg.reach_m:
+            f_h[2] -= self.cfg.reach_stiffness * (travel - math.copysign(self.cfg.reach_m, travel))
         return OperatorOutput(f_h, np.array([x_hand[0], x_hand[1], x_t[2]]), i, theta, True)

@@ -12,16 +12,19 @@ import numpy as np
 
 from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
+from common.passivity import TeacherPassivity
 from common.robot import Robot
 from common.scenario import Scenario
 from common.station_base import Divergence, PeerLink, StationClock
 from common.task_control import InertiaShaper
 from common.trace import Trace
 from common.transport import Transport
+from netem.model import Impairment
 from teacher_station.config import TeacherConfig
-from teacher_station.controller import hold_force, teacher_force
+from teacher_station.controller import hold_force, pull_force, render_force
 from teacher_station.operator import ScriptedOperator
 
+CONTACT_FADE_N = 2.0  # rendered force over which the delay damping fades in
 SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 STUDENT_IDLE = StudentState(
@@ -38,6 +41,7 @@ class TeacherStation(StationClock):
         scenario: Scenario,
         transport: Transport,
         trace_capacity: int = 360_000,
+        impairment: Impairment | None = None,
     ) -> None:
         self.cfg = cfg
         self.scenario = scenario
@@ -47,7 +51,7 @@ class TeacherStation(StationClock):
         self.k = 0
         self.clock_origin = 0.0  # see clock()
         self.timer = SectionTimer(SECTIONS)
-        self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock)
+        self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock, impairment)
         self.operator = ScriptedOperator(scenario, cfg.operator)
         self.scenario_t0: float | None = None  # sim time the scenario started (student seen)
         self.scenario_t0_clock: float | None = None  # the same instant on the station clock
@@ -56,6 +60,8 @@ class TeacherStation(StationClock):
         self.f_h = np.zeros(3)
         self._coasted = 0  # ticks coasted through since the last tick
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
+        self.tdpa = TeacherPassivity(cfg.tdpa)
+        self.delay_damping = 0.0  # N s/m, see TdpaConfig.delay_damping_n_m
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
             {
@@ -69,6 +75,11 @@ class TeacherStation(StationClock):
                 "present": 1,
                 "eta": 1,
                 "skill": 1,
+                "tdpa_e_in": 1,
+                "tdpa_e_out": 1,
+                "tdpa_observed": 1,
+                "tdpa_alpha": 1,
+                "delay_damping": 1,
             },
             every,
             trace_capacity,
@@ -89,6 +100,8 @@ class TeacherStation(StationClock):
             self.scenario_t0_clock = self.clock()
         if event == "lost":
             self.x_hold = robot.x.copy()
+        elif event == "present":  # observe the channel's energy from the peer's first message
+            self.tdpa.port.restart(link.last.e_in)
         x, xd = robot.x, robot.xd
         t_scn = self.scenario_time()
         op = self.operator.step(t_scn if t_scn is not None else -1.0, x, xd)
@@ -96,19 +109,23 @@ class TeacherStation(StationClock):
         student = link.last if link.present else STUDENT_IDLE
         w = link.coupling()
         if w > 0.0:
-            u_remote = teacher_force(
-                student.eta,
-                link.held_position(student),
-                student.xd,
-                student.f_ext,
-                x,
+            # the rendered contact (ramped in with the coupling) through the passivity controller
+            f_render = self.tdpa.step(
+                w * render_force(student.f_ext, self.cfg.render_gain),
+                op.f_h,
                 xd,
-                self.cfg.pd_plus,
-                self.cfg.render_gain,
+                student.e_in,
+                self.dt,
             )
+            x_s = link.held_position(student, self.cfg.pull_prediction_s)
+            pull = pull_force(student.eta, x_s, student.xd, x, xd, self.cfg.pd_plus)
+            # a damper on the handle against the delayed contact's negative damping (TDPA on)
+            delay = link.delay_s
+            self.delay_damping = self.tdpa.delay_damping(None if delay is None else 2.0 * delay)
+            u_remote = w * (pull + self.delay_damper(f_render, xd)) + f_render
             u = u_remote
             if w < 1.0:  # ramping in: blend from the safe hold
-                u = u + (1.0 - w) * (hold_force(self.x_hold, x, xd, self.cfg.hold) - u)
+                u = u + (1.0 - w) * hold_force(self.x_hold, x, xd, self.cfg.hold)
         else:
             u_remote = np.zeros(3)
             u = hold_force(self.x_hold, x, xd, self.cfg.hold)
@@ -128,10 +145,15 @@ class TeacherStation(StationClock):
                 x_s=student.x,
                 f_h=op.f_h,
                 f_ext_s=student.f_ext,
-                f_render=w * u_remote,
+                f_render=u_remote,
                 present=float(link.present),
                 eta=student.eta,
                 skill=float(op.skill),
+                tdpa_e_in=self.tdpa.port.e_in,
+                tdpa_e_out=self.tdpa.port.e_out,
+                tdpa_observed=self.tdpa.port.observed_j,
+                tdpa_alpha=self.tdpa.alpha,
+                delay_damping=self.delay_damping,
             )
         timer.lap(LOGGING)
         robot.apply_tool_force(op.f_h)  # the operator's hand is part of the simulated world
@@ -140,13 +162,34 @@ class TeacherStation(StationClock):
         timer.end()
         self.k += 1
 
+    def delay_damper(self, f_render: np.ndarray, xd: np.ndarray) -> np.ndarray:
+        """The delay damping along the table's normal (z, SPEC §5), the direction the delayed
+        contact stiffness acts in, faded in over the first 2 N of rendered normal force. Not
+        along the rendered force itself: its friction part would make the damper push
+        steadily against the motion's direction. The handle stays free across the table."""
+        d = self.delay_damping
+        if d == 0.0:
+            return np.zeros(3)
+        s = min(abs(float(f_render[2])) / CONTACT_FADE_N, 1.0)
+        return np.array([0.0, 0.0, -d * s * float(xd[2])])
+
     def coast(self, n: int) -> None:
         self.robot.coast(n)
         self.k += n
         self._coasted += n
 
     def _message(self, seq: int, t: float) -> TeacherState:
-        return TeacherState(seq, t, self.robot.x, self.robot.xd, self.f_h)
+        port = self.tdpa.port
+        return TeacherState(
+            seq,
+            t,
+            self.robot.x,
+            self.robot.xd,
+            self.f_h,
+            port.e_in,
+            port.e_out,
+            self.tdpa.e_in_force,
+        )
 
     def report(self) -> dict:
         return {
@@ -156,6 +199,11 @@ class TeacherStation(StationClock):
             "scenario_t0_clock": self.scenario_t0_clock,
             "network": self.link.stats(),
             "bounds": self.divergence.summary(),
+            "tdpa": {
+                "enabled": self.cfg.tdpa.enabled,
+                "delay_damping_ns_m": self.delay_damping,
+                **self.tdpa.state(),
+            },
             "sections_us": self.timer.summary_us(),
         }
 

@@ -199,6 +199,95 @@ def paper_scenario(scenario: Scenario, seconds: float | None) -> dict:
     }
 
 
+def netem_us_per_message(n: int = 20_000) -> dict:
+    """The impairment layer's cost (offer + release) per message of a 1 kHz stream of real
+    payloads, with delay, jitter and burst loss, against decoding the same payloads."""
+    from netem.model import Impairment
+    from netem.spec import parse_spec
+
+    limits = MessageLimits(max_age_s=None)
+    payloads = [
+        encode(TeacherState(i, 1e-3 * i, np.full(3, 0.4), np.zeros(3), np.zeros(3)))
+        for i in range(n)
+    ]
+    imp = Impairment(parse_spec("delay=50ms,jitter=10ms,loss=5%,burst=3"), 0)
+    clock = time.perf_counter
+    t0 = clock()
+    for i, p in enumerate(payloads):
+        imp.offer(p, 1e-3 * i)
+        imp.release(1e-3 * i)
+    layer = clock() - t0
+    receiver = Receiver("teacher", limits)
+    t0 = clock()
+    for i, p in enumerate(payloads):
+        receiver.accept(p, 1e-3 * i)
+    validate = clock() - t0
+    return {
+        "impairment": 1e6 * layer / n,
+        "decode_validate": 1e6 * validate / n,
+        "ratio": layer / validate,
+    }
+
+
+def tdpa_us_per_message(n: int = 20_000) -> float:
+    """Both ends' TDPA (observer and controller) per tick, i.e. per message each way (µs)."""
+    from common.passivity import StudentPassivity, TdpaConfig, TeacherPassivity
+
+    cfg = TdpaConfig(enabled=True)
+    teacher, student = TeacherPassivity(cfg), StudentPassivity(cfg)
+    rng = np.random.default_rng(0)
+    v = 0.05 * rng.normal(size=(n, 3))
+    f = np.array([0.0, 0.0, -12.0]) + rng.normal(size=(n, 3))
+    clock = time.perf_counter
+    t0 = clock()
+    for i in range(n):
+        teacher.step(-f[i], f[i], v[i], student.port.e_in, 1e-3)
+        student.step(v[i], f[i], f[i], v[i], 1.0, teacher.port.e_in, teacher.e_in_force, 1e-3)
+    return 1e6 * (clock() - t0) / n
+
+
+def sweep_throughput(scenario: Scenario, scenario_path, seconds: float) -> dict:
+    """A small sweep (two profiles × TDPA on/off) in process: simulated seconds per wall second
+    with one run per core, against the same runs one at a time."""
+    import os
+
+    from rich.console import Console
+
+    from teleteach.experiment import run_experiment, sweep
+
+    runs = sweep(["delay=20ms", "delay=50ms,loss=5%"], "both", 1)
+    quiet = Console(quiet=True)
+    jobs = os.cpu_count() or 1
+    figures = {}
+    for name, n_jobs in (("serial", 1), ("parallel", jobs)):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            run_experiment(
+                scenario_path,
+                scenario,
+                "inproc",
+                runs,
+                Path(tmp),
+                None,
+                TeacherConfig(),
+                StudentConfig(),
+                [],
+                [],
+                quiet,
+                seconds,
+                n_jobs,
+            )
+            figures[name] = len(runs) * seconds / (time.perf_counter() - t0)
+    return {
+        "runs": len(runs),
+        "sim_s_per_run": seconds,
+        "jobs": jobs,
+        "sim_s_per_wall_s": figures["parallel"],
+        "serial_sim_s_per_wall_s": figures["serial"],
+        "speedup": figures["parallel"] / figures["serial"],
+    }
+
+
 def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=None) -> dict:
     """Every benchmark, in one process run. ``quick`` shortens each (for tests)."""
     from teleteach.bench_learner import learner_quality, learner_tick_us
@@ -211,6 +300,9 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         ("rtt_us", lambda: rtt(200 if quick else 2000)),
         ("deadline_misses", lambda: deadline_misses(scenario_path, 2.0 if quick else 10.0)),
         ("paper_scenario", lambda: paper_scenario(scenario, 2.0 if quick else None)),
+        ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
+        ("tdpa_us_per_message", lambda: tdpa_us_per_message(2000 if quick else 20_000)),
+        ("sweep", lambda: sweep_throughput(scenario, scenario_path, 1.0 if quick else 10.0)),
     ]
     out: dict = {}
     for name, fn in steps:
@@ -219,6 +311,9 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         value = fn()
         if name == "stations":
             out.update(value)
+        elif name == "netem":
+            out["netem_us_per_message"] = value["impairment"]
+            out["netem_vs_decode"] = value
         else:
             out[name] = value
     return out

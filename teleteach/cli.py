@@ -98,6 +98,37 @@ def _run_station(role: str, build, session, config, connect, listen, duration, o
         raise TeleteachError(f"{role}: stopped before any peer appeared")
 
 
+NetemOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="Impairment of the link, tc-netem style: 'delay=50ms,jitter=10ms,loss=5%,burst=3',"
+        " 'A | B' for teacher→student | student→teacher, or a .toml file. A station impairs"
+        " the direction it receives."
+    ),
+]
+NetemSeedOpt = Annotated[int, typer.Option(help="Seed of the impairment (unless it has seed=).")]
+TdpaOpt = Annotated[
+    str | None,
+    typer.Option(help="Time-domain passivity controllers on the channel: on or off."),
+]
+
+
+def _tdpa_sets(tdpa: str | None) -> list[str]:
+    """--tdpa on|off as a config override of both stations (None: as configured)."""
+    if tdpa is None:
+        return []
+    if tdpa not in ("on", "off"):
+        raise ConfigError(f"--tdpa must be on or off, got {tdpa!r}")
+    return [f"tdpa.enabled={'true' if tdpa == 'on' else 'false'}"]
+
+
+def _impairment(netem: str | None, role: str, seed: int):
+    from netem.spec import parse_profile
+    from teleteach.runtime import incoming_impairment
+
+    return incoming_impairment(parse_profile(netem), role, seed) if netem else None
+
+
 SkillOpt = Annotated[
     Path | None,
     typer.Option(help="Start from this saved skill file and run it autonomously (η = 1)."),
@@ -123,13 +154,17 @@ def student(
     scenario: Annotated[
         Path | None, typer.Option(help="Scenario the teacher runs (names the saved skills).")
     ] = None,
+    netem: NetemOpt = None,
+    netem_seed: NetemSeedOpt = 0,
+    tdpa: TdpaOpt = None,
 ) -> None:
     """Run the student station (the robot on the table) in real time over Zenoh."""
     from student_station.skill_file import SkillLibrary, load_skill
     from student_station.station import StudentStation
 
     try:
-        cfg = load_config(StudentConfig, config, "student", set_ or ())
+        cfg = load_config(StudentConfig, config, "student", [*(set_ or ()), *_tdpa_sets(tdpa)])
+        impairment = _impairment(netem, "student", netem_seed)
         start = load_skill(skill)[0] if skill is not None else None
         library = None
         if skills is not None:
@@ -142,6 +177,7 @@ def student(
                 transport,
                 skill=start,
                 on_autonomous=library.save if library is not None else None,
+                impairment=impairment,
             )
             return st, 3600.0
 
@@ -168,16 +204,20 @@ def teacher(
     out: OutOpt = None,
     set_: SetOpt = None,
     wait_peer: WaitOpt = 60.0,
+    netem: NetemOpt = None,
+    netem_seed: NetemSeedOpt = 0,
+    tdpa: TdpaOpt = None,
 ) -> None:
     """Run the teacher station (the scripted operator on the teacher robot) in real time."""
     from teacher_station.station import TeacherStation
 
     try:
-        cfg = load_config(TeacherConfig, config, "teacher", set_ or ())
+        cfg = load_config(TeacherConfig, config, "teacher", [*(set_ or ()), *_tdpa_sets(tdpa)])
         scn = load_scenario(scenario or default_scenario_path())
+        impairment = _impairment(netem, "teacher", netem_seed)
 
         def build(transport):
-            return TeacherStation(cfg, scn, transport), scn.duration_s
+            return TeacherStation(cfg, scn, transport, impairment=impairment), scn.duration_s
 
         _run_station("teacher", build, session, config, connect, listen, duration, out, wait_peer)
     except TeleteachError as exc:
@@ -200,16 +240,34 @@ def demo(
     duration: DurationOpt = None,
     out: Annotated[Path | None, typer.Option(help="Folder for results.json.")] = None,
     config: ConfigOpt = None,
+    netem: NetemOpt = None,
+    seed: Annotated[int, typer.Option(help="Seed of the sensor noise and the impairment.")] = 0,
+    tdpa: TdpaOpt = None,
 ) -> None:
     """Run both stations as two processes over Zenoh on loopback and summarise the run."""
+    from netem.spec import parse_profile
     from teleteach.demo import print_summary, run_demo
 
     try:
         scn_path = scenario or default_scenario_path()
         scn = load_scenario(scn_path)
+        profile = parse_profile(netem) if netem else None
+        _tdpa_sets(tdpa)  # validates
         session = session or f"demo-{uuid.uuid4().hex[:8]}"
         out = out or Path("runs") / time.strftime(f"demo-%Y%m%d-%H%M%S-{session[-4:]}")
-        results = run_demo(scn_path, scn, session, listen, duration, out, config, console)
+        results = run_demo(
+            scn_path,
+            scn,
+            session,
+            listen,
+            duration,
+            out,
+            config,
+            console,
+            seed=seed,
+            netem=profile,
+            tdpa=None if tdpa is None else tdpa == "on",
+        )
     except TeleteachError as exc:
         raise _fail(exc) from None
     print_summary(results, Console())
@@ -236,23 +294,40 @@ def experiment(
     set_teacher: Annotated[
         list[str] | None, typer.Option("--set-teacher", help="Teacher config override.")
     ] = None,
+    netem: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Impairment profile to sweep (repeat for several): tc-netem style "
+            "'delay=50ms,loss=5%', 'A | B' per direction, or a .toml file. Default: none."
+        ),
+    ] = None,
+    tdpa: Annotated[
+        str, typer.Option(help="Passivity controllers: on, off, or both (each profile twice).")
+    ] = "off",
+    jobs: Annotated[
+        int | None, typer.Option(min=1, help="In-process runs at a time (default: one per core).")
+    ] = None,
 ) -> None:
-    """Run a scenario to its end per seed and write results.json per run and summary.csv."""
+    """Sweep impairment profiles × TDPA × seeds: results.json per run, summary.csv, plots.
+    Runs already done in --out are not redone."""
     from teleteach.demo import print_summary
-    from teleteach.experiment import run_experiment
+    from teleteach.experiment import TDPA_CHOICES, run_experiment, sweep
 
     try:
         if transport not in ("inproc", "zenoh"):
             raise ConfigError(f"--transport must be inproc or zenoh, got {transport!r}")
+        if tdpa not in TDPA_CHOICES:
+            raise ConfigError(f"--tdpa must be on, off or both, got {tdpa!r}")
         scn_path = scenario or default_scenario_path()
         scn = load_scenario(scn_path)
         s_cfg = load_config(StudentConfig, config, "student", set_student or ())
         t_cfg = load_config(TeacherConfig, config, "teacher", set_teacher or ())
+        runs = sweep(list(netem or ()), tdpa, seeds)
         all_results = run_experiment(
             scn_path,
             scn,
             transport,
-            seeds,
+            runs,
             out,
             config,
             t_cfg,
@@ -261,6 +336,7 @@ def experiment(
             list(set_teacher or ()),
             console,
             duration,
+            jobs,
         )
     except TeleteachError as exc:
         raise _fail(exc) from None
@@ -327,7 +403,7 @@ def bench(
     scn_path = scenario or default_scenario_path()
     scn = load_scenario(scn_path)
     with Progress(console=console, transient=True) as progress:
-        task = progress.add_task("bench", total=7)
+        task = progress.add_task("bench", total=10)
 
         def step(name):
             progress.update(task, advance=1, description=name)

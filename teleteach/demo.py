@@ -15,9 +15,10 @@ from rich.table import Table
 
 from common.errors import StationError
 from common.netutil import free_tcp_port, loopback_endpoint
-from common.results import build_results, skills_from_trace
+from common.results import build_results, netem_entry, skills_from_trace
 from common.scenario import Scenario
 from common.skill_metrics import SUMMARY_HEADER, summary_rows
+from netem.spec import NetemProfile
 
 _POLL_S = 0.2
 
@@ -57,6 +58,11 @@ def station_command(
     return cmd + list(extra)
 
 
+def profile_argument(profile: NetemProfile) -> str:
+    """The ``--netem`` argument that gives a station ``profile`` (both directions spelt out)."""
+    return f"{profile.to_student.to_spec()} | {profile.to_teacher.to_spec()}"
+
+
 def _tail(path: Path, lines: int = 8) -> str:
     text = path.read_text(errors="replace").strip().splitlines() if path.exists() else []
     return "\n".join(text[-lines:]) or "(no output)"
@@ -75,11 +81,14 @@ def run_demo(
     student_sets: list[str] | tuple[str, ...] = (),
     teacher_sets: list[str] | tuple[str, ...] = (),
     progress: bool = True,
+    netem: NetemProfile | None = None,
+    tdpa: bool | None = None,
 ) -> dict:
     """Start both stations, wait for both, merge their reports into ``out/results.json``.
 
     The student saves the skills it reaches autonomy with in ``out/skills``; ``seed`` seeds its
-    sensor noise."""
+    sensor noise and the impairment (``netem``: each station impairs the direction it
+    receives); ``tdpa`` switches the passivity controllers of both (None: as configured)."""
     out.mkdir(parents=True, exist_ok=True)
     endpoint = listen or loopback_endpoint(free_tcp_port())
     duration = scenario.duration_s if duration is None else duration
@@ -91,8 +100,14 @@ def run_demo(
         "student": [f"sensing.seed={seed}", *student_sets],
         "teacher": list(teacher_sets),
     }
+    if tdpa is not None:
+        for role in sets:
+            sets[role].append(f"tdpa.enabled={'true' if tdpa else 'false'}")
     # the student names the skills it saves after the scenario the teacher runs
     extra = {"student": ["--skills", str(out / "skills")], "teacher": []}
+    if netem is not None and not netem.is_null:
+        for role in extra:
+            extra[role] += ["--netem", profile_argument(netem), "--netem-seed", str(seed)]
     try:
         for role in ("student", "teacher"):
             cmd = station_command(
@@ -123,7 +138,14 @@ def run_demo(
     trace = dict(np.load(out / "student_trace.npz"))
     skills = skills_from_trace(scenario, trace, reports["teacher"]["scenario_t0_clock"])
     results = build_results(
-        scenario, "zenoh", seed, reports["teacher"], reports["student"], wall, skills=skills
+        scenario,
+        "zenoh",
+        seed,
+        reports["teacher"],
+        reports["student"],
+        wall,
+        netem=netem_entry(netem),
+        skills=skills,
     )
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
@@ -253,4 +275,19 @@ def print_bench(b: dict, console: Console) -> None:
         f"{100 * d['project']:.2f}% / {100 * d['bare_loop']:.2f}%",
         "",
     )
+    if "netem_us_per_message" in b:
+        nv = b["netem_vs_decode"]
+        table.add_row(
+            "netem per message: impairment / decode+validate (µs)",
+            f"{nv['impairment']:.2f} / {nv['decode_validate']:.2f}",
+            "",
+        )
+        table.add_row("TDPA, both ends, per tick (µs)", f"{b['tdpa_us_per_message']:.2f}", "")
+        sw = b["sweep"]
+        table.add_row(
+            f"sweep: {sw['runs']} runs × {sw['sim_s_per_run']:g} s, simulated s per wall s "
+            f"({sw['jobs']} jobs / serial)",
+            f"{sw['sim_s_per_wall_s']:.2f} / {sw['serial_sim_s_per_wall_s']:.2f}",
+            f"×{sw['speedup']:.2f}",
+        )
     console.print(table)

@@ -1,33 +1,82 @@
-"""``teleteach experiment``: run a scenario to its end, per seed, in process or over Zenoh, and
-write one ``results.json`` per run (SPEC §6) plus a ``summary.csv`` of all runs."""
+"""``teleteach experiment``: a sweep of network-impairment profiles × TDPA on/off × seeds, each run
+to the scenario's end, in process (in parallel over the cores) or over Zenoh (one at a time).
+
+Each run writes ``<out>/<run>/results.json`` (SPEC §6) beside its traces and skills; a run whose
+``results.json`` is already there is not redone (the sweep is resumable). The sweep writes
+``summary.csv`` (one row per run) and PNG plots against delay and loss.
+"""
 
 from __future__ import annotations
 
 import csv
 import dataclasses
 import json
+import os
+import re
 import uuid
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-from common.results import build_results, skills_from_trace
+from common.results import build_results, netem_entry, skills_from_trace
 from common.scenario import Scenario, scenario_namer
+from netem.spec import NetemProfile, parse_profile
 from student_station.config import StudentConfig
 from student_station.skill_file import SkillLibrary
 from teacher_station.config import TeacherConfig
 from teleteach.runtime import InprocRun, run_inproc, write_station_outputs
 
 TRANSPORTS = ("inproc", "zenoh")
+TDPA_CHOICES = {"on": (True,), "off": (False,), "both": (False, True)}
 
 
-def inproc_results(run: InprocRun, scenario: Scenario, seed: int) -> dict:
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep."""
+
+    profile: NetemProfile
+    tdpa: bool
+    seed: int
+
+    def name(self, transport: str) -> str:
+        slug = re.sub(r"[^A-Za-z0-9.%=]+", "_", self.profile.label).replace("%", "pct")
+        return f"{transport}-{slug}-tdpa-{'on' if self.tdpa else 'off'}-seed{self.seed}"
+
+
+def sweep(profiles: list[str], tdpa: str, seeds: int) -> list[RunSpec]:
+    """Every profile × TDPA setting × seed 0 … seeds−1 (bad profiles raise NetemError)."""
+    if tdpa not in TDPA_CHOICES:
+        raise ValueError(f"--tdpa must be one of {', '.join(TDPA_CHOICES)}, got {tdpa!r}")
+    parsed = [parse_profile(p) for p in (profiles or ["none"])]
+    return [
+        RunSpec(p, on, seed) for p in parsed for on in TDPA_CHOICES[tdpa] for seed in range(seeds)
+    ]
+
+
+def with_tdpa(cfg, on: bool):
+    return dataclasses.replace(cfg, tdpa=dataclasses.replace(cfg.tdpa, enabled=on))
+
+
+def inproc_results(
+    run: InprocRun, scenario: Scenario, seed: int, profile: NetemProfile | None = None
+) -> dict:
     """``results.json`` of an in-process run."""
     teacher, student = run.teacher.report(), run.student.report()
     teacher["loop"], student["loop"] = run.teacher_loop, run.student_loop
     skills = skills_from_trace(scenario, run.student.trace.arrays(), run.teacher.scenario_t0_clock)
-    return build_results(scenario, "inproc", seed, teacher, student, run.wall_s, skills=skills)
+    return build_results(
+        scenario,
+        "inproc",
+        seed,
+        teacher,
+        student,
+        run.wall_s,
+        netem=netem_entry(profile),
+        skills=skills,
+    )
 
 
 def run_one_inproc(
@@ -38,8 +87,10 @@ def run_one_inproc(
     out: Path,
     duration_s: float | None = None,
     on_progress=None,
+    profile: NetemProfile | None = None,
 ) -> dict:
-    """One in-process run with the student's sensor noise seeded by ``seed``; writes ``out``."""
+    """One in-process run, the student's sensor noise and the impairment seeded by ``seed``;
+    writes ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     cfg = dataclasses.replace(
         student_cfg, sensing=dataclasses.replace(student_cfg.sensing, seed=seed)
@@ -52,20 +103,59 @@ def run_one_inproc(
         if on_progress is not None and k % every == 0:
             on_progress(k * 1e-3)
 
-    run = run_inproc(scenario, teacher_cfg, cfg, duration, on_tick, library=library)
+    run = run_inproc(
+        scenario,
+        teacher_cfg,
+        cfg,
+        duration,
+        on_tick,
+        library=library,
+        netem=profile,
+        net_seed=seed,
+    )
     for station, loop in ((run.teacher, run.teacher_loop), (run.student, run.student_loop)):
         write_station_outputs(station, loop, out)
-    results = inproc_results(run, scenario, seed)
+    results = inproc_results(run, scenario, seed, profile)
     results["skill_files"] = [str(p) for p in library.paths]
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
+
+
+def _finished(run_dir: Path) -> dict | None:
+    """The results of a run already done (resuming a sweep), or None."""
+    path = run_dir / "results.json"
+    try:
+        results = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return results if isinstance(results, dict) and "skills" in results else None
+
+
+def _worker(args) -> dict:
+    """One in-process run in a worker process; progress goes through ``queue``."""
+    scenario, teacher_cfg, student_cfg, spec, run_dir, duration, queue, key = args
+
+    def on_progress(t_s: float) -> None:
+        if queue is not None:
+            queue.put((key, t_s))
+
+    return run_one_inproc(
+        scenario,
+        with_tdpa(teacher_cfg, spec.tdpa),
+        with_tdpa(student_cfg, spec.tdpa),
+        spec.seed,
+        run_dir,
+        duration,
+        on_progress,
+        spec.profile,
+    )
 
 
 def run_experiment(
     scenario_path: Path,
     scenario: Scenario,
     transport: str,
-    seeds: int,
+    runs: list[RunSpec],
     out: Path,
     config: Path | None,
     teacher_cfg: TeacherConfig,
@@ -74,13 +164,19 @@ def run_experiment(
     teacher_sets: list[str],
     console: Console,
     duration_s: float | None = None,
+    jobs: int | None = None,
 ) -> list[dict]:
-    """Every seed 0 … seeds−1, one after the other; ``out/<transport>-seed<k>/results.json``."""
+    """Every run of ``runs`` into ``out/<run>/``; in process ``jobs`` at a time (default: one
+    per core), over Zenoh one at a time. Returns every run's results, in ``runs`` order."""
     if transport not in TRANSPORTS:
         raise ValueError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
     out.mkdir(parents=True, exist_ok=True)
     duration = scenario.duration_s if duration_s is None else duration_s
-    all_results = []
+    dirs = [out / spec.name(transport) for spec in runs]
+    results: list[dict | None] = [_finished(d) for d in dirs]
+    todo = [i for i, r in enumerate(results) if r is None]
+    if len(todo) < len(runs):
+        console.print(f"experiment: {len(runs) - len(todo)} of {len(runs)} runs already done")
     columns = (
         TextColumn("{task.description}"),
         BarColumn(),
@@ -88,57 +184,151 @@ def run_experiment(
         TimeRemainingColumn(),
     )
     with Progress(*columns, console=console, transient=True) as bar:
-        for seed in range(seeds):
-            run_dir = out / f"{transport}-seed{seed}"
-            task = bar.add_task(f"{scenario.name} {transport} seed {seed}", total=duration)
-            if transport == "inproc":
+        task = bar.add_task(
+            f"{scenario.name} {transport}: {len(todo)} runs", total=duration * len(todo)
+        )
+        if transport == "inproc":
+            _run_inproc_pool(
+                scenario,
+                teacher_cfg,
+                student_cfg,
+                runs,
+                dirs,
+                todo,
+                duration,
+                results,
+                bar,
+                task,
+                jobs,
+            )
+        else:
+            from teleteach.demo import run_demo
 
-                def on_progress(t_s: float, task=task) -> None:
-                    bar.update(task, completed=t_s)
-
-                results = run_one_inproc(
-                    scenario, teacher_cfg, student_cfg, seed, run_dir, duration, on_progress
-                )
-            else:
-                from teleteach.demo import run_demo
-
-                results = run_demo(
+            for i in todo:
+                spec = runs[i]
+                results[i] = run_demo(
                     scenario_path,
                     scenario,
                     f"exp-{uuid.uuid4().hex[:8]}",
                     None,
                     duration,
-                    run_dir,
+                    dirs[i],
                     config,
                     console,
-                    seed=seed,
+                    seed=spec.seed,
                     student_sets=student_sets,
                     teacher_sets=teacher_sets,
                     progress=False,
+                    netem=spec.profile,
+                    tdpa=spec.tdpa,
                 )
-            bar.update(task, completed=duration)
-            all_results.append(results)
-    write_summary_csv(all_results, out / "summary.csv")
-    return all_results
+                bar.update(task, advance=duration)
+    done = [r for r in results if r is not None]
+    write_summary_csv(done, out / "summary.csv")
+    from teleteach.plots import plot_sweep
+
+    plot_sweep([summary_row(r) for r in done], out)
+    return done
+
+
+def _run_inproc_pool(
+    scenario, teacher_cfg, student_cfg, runs, dirs, todo, duration, results, bar, task, jobs
+) -> None:
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo) or 1))
+    if jobs == 1:  # in this process: no pickling, the progress bar fed directly
+        for i in todo:
+            base = bar.tasks[task].completed
+
+            def progress(t_s: float, base=base) -> None:
+                bar.update(task, completed=base + t_s)
+
+            results[i] = run_one_inproc(
+                scenario,
+                with_tdpa(teacher_cfg, runs[i].tdpa),
+                with_tdpa(student_cfg, runs[i].tdpa),
+                runs[i].seed,
+                dirs[i],
+                duration,
+                progress,
+                runs[i].profile,
+            )
+            bar.update(task, completed=base + duration)
+        return
+    import multiprocessing as mp
+    import queue as queue_mod
+
+    ctx = mp.get_context("spawn")  # a clean interpreter per worker (no forked MuJoCo state)
+    with ctx.Manager() as manager, ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+        progress_q = manager.Queue()
+        futures = {
+            pool.submit(
+                _worker,
+                (scenario, teacher_cfg, student_cfg, runs[i], dirs[i], duration, progress_q, i),
+            ): i
+            for i in todo
+        }
+        seen = dict.fromkeys(todo, 0.0)
+        pending = set(futures)
+        while pending:
+            finished = {f for f in pending if f.done()}
+            for f in finished:
+                i = futures[f]
+                results[i] = f.result()  # a failed run raises here, with its reason
+                seen[i] = duration
+            pending -= finished
+            try:
+                while True:
+                    key, t_s = progress_q.get(timeout=0.2 if pending else 0.0)
+                    if results[key] is None:
+                        seen[key] = max(seen[key], t_s)
+            except queue_mod.Empty:
+                pass
+            bar.update(task, completed=sum(seen.values()))
+
+
+def _mean(values: list) -> float | None:
+    values = [v for v in values if v is not None]
+    return sum(values) / len(values) if values else None
 
 
 def summary_row(results: dict) -> dict:
-    """One CSV row: the run and, per skill, learned / cycles / Ω / errors."""
+    """One CSV row: the run (profile, TDPA, seed), per skill learned / cycles / Ω / errors, and
+    the passivity and network figures."""
+    netem, net, pas = results["netem"], results["network"], results["passivity"]
+    skills = results["skills"]
     row = {
         "scenario": results["scenario"],
         "transport": results["transport"],
-        "seed": results["seed"],
+        "profile": netem.get("label", "none"),
+        "delay_ms": netem.get("delay_ms"),
+        "jitter_ms": netem.get("jitter_ms"),
+        "loss": netem.get("loss"),
+        "burst": netem.get("burst"),
         "tdpa": results["tdpa"],
-        "skills_learned": sum(bool(s["learned"]) for s in results["skills"]),
-        "skills": len(results["skills"]),
-        "diverged": results["passivity"]["diverged"],
-        "lost": results["network"]["lost"],
-        "rejected": results["network"]["rejected"],
-        "mean_delay_ms": results["network"]["mean_delay_ms"],
+        "seed": results["seed"],
+        "skills_learned": sum(bool(s["learned"]) for s in skills),
+        "skills": len(skills),
+        "mean_cycles": _mean([s["cycles_to_learn"] for s in skills]),
+        "mean_motion_rmse_m": _mean([s["motion_rmse_m"] for s in skills]),
+        "mean_force_rmse_n": _mean([s["force_rmse_n"] for s in skills]),
+        "diverged": pas["diverged"],
+        "min_channel_energy_j": pas["min_channel_energy_j"],
+        "dissipated_j": pas["dissipated_j"],
+        "sent": net["sent"],
+        "received": net["received"],
+        "lost": net["lost"],
+        "rejected": net["rejected"],
+        "duplicates": net["duplicates"],
+        "reordered": net["reordered"],
+        "late": net["late"],
+        "mean_delay_ms": net["mean_delay_ms"],
+        "p99_delay_ms": net["p99_delay_ms"],
+        "teleop_xy_rmse_m": results["teleop"]["xy_rmse_m"],
+        "teleop_force_rmse_n": results["teleop"]["force_rmse_n"],
         "wall_s": results["wall_s"],
         "sim_s": results["sim_s"],
     }
-    for s in results["skills"]:
+    for s in skills:
         for key in ("learned", "cycles_to_learn", "omega_learned", "motion_rmse_m", "force_rmse_n"):
             row[f"{s['name']}.{key}"] = s[key]
     return row

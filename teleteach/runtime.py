@@ -23,6 +23,8 @@ from common.lockstep import run_lockstep
 from common.loop import LoopConfig, LoopStats, RateLoop
 from common.scenario import Scenario
 from common.transport import InprocBus
+from netem.model import Impairment
+from netem.spec import NetemProfile
 from student_station.config import StudentConfig
 from student_station.learner import Skill
 from student_station.skill_file import SkillLibrary
@@ -159,6 +161,20 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
+def incoming_impairment(profile: NetemProfile | None, role: str, seed: int) -> Impairment | None:
+    """The impairment of the direction that arrives at ``role`` (None if it impairs nothing).
+
+    Each direction draws from its own stream: the profile's seed (or ``seed``) and the direction.
+    """
+    if profile is None:
+        return None
+    cfg = profile.to_student if role == "student" else profile.to_teacher
+    if cfg.is_null:
+        return None
+    base = cfg.seed if cfg.seed is not None else seed
+    return Impairment(cfg, 2 * base + (0 if role == "student" else 1))
+
+
 @dataclass
 class InprocRun:
     teacher: TeacherStation
@@ -176,18 +192,27 @@ def run_inproc(
     on_tick=None,
     skill: Skill | None = None,
     library: SkillLibrary | None = None,
+    netem: NetemProfile | None = None,
+    net_seed: int = 0,
 ) -> InprocRun:
     """Both stations in lockstep over the in-memory bus, on simulated time.
 
-    ``skill``: the student starts from it; ``library``: where the student's learned skills go.
+    ``skill``: the student starts from it; ``library``: where the student's learned skills go;
+    ``netem``: the impairment of each direction, seeded by ``net_seed`` (unless it has a seed).
     """
     bus = InprocBus()
-    teacher = TeacherStation(teacher_cfg, scenario, bus.end("teacher"))
+    teacher = TeacherStation(
+        teacher_cfg,
+        scenario,
+        bus.end("teacher"),
+        impairment=incoming_impairment(netem, "teacher", net_seed),
+    )
     student = StudentStation(
         student_cfg,
         bus.end("student"),
         skill=skill,
         on_autonomous=library.save if library is not None else None,
+        impairment=incoming_impairment(netem, "student", net_seed),
     )
     if abs(teacher.dt - student.dt) > 1e-12:
         raise StationError(f"stations step at different rates: {teacher.dt} vs {student.dt} s")

@@ -39,6 +39,10 @@ def test_bench_reports_its_figures():
     ps = b["paper_scenario"]
     assert ps["realtime_factor"] > 0 and ps["sim_s"] > 0
     assert ps["tick_us"]["student"]["p99"] >= ps["tick_us"]["student"]["median"] > 0
+    assert b["netem_us_per_message"] > 0 and b["netem_vs_decode"]["ratio"] > 0
+    assert b["tdpa_us_per_message"] > 0
+    sw = b["sweep"]
+    assert sw["runs"] == 4 and sw["sim_s_per_wall_s"] > 0 and sw["speedup"] > 0
     q = b["learner_quality"]
     assert q["teleteach_rmse_mm"] > 0
     assert abs(q["teleteach_omega_rad_s"] / q["omega_rad_s"] - 1.0) < 0.02

@@ -126,7 +126,7 @@ def test_experiment_writes_results_per_run_and_a_summary(tmp_path):
     rows = list(csv.DictReader((out / "summary.csv").open()))
     assert [r["seed"] for r in rows] == ["0", "1"]
     for seed in (0, 1):
-        res = json.loads((out / f"inproc-seed{seed}" / "results.json").read_text())
+        res = json.loads((out / f"inproc-none-tdpa-off-seed{seed}" / "results.json").read_text())
         assert res["seed"] == seed and res["transport"] == "inproc"
         assert res["sim_s"] == pytest.approx(2.0, abs=0.01)
         assert [s["name"] for s in res["skills"]] == ["S1", "S2", "S3", "S4", "S5"]
@@ -138,3 +138,64 @@ def test_experiment_refuses_an_unknown_transport(tmp_path):
     result = run_cli("experiment", "--transport", "carrier-pigeon", "--out", str(tmp_path))
     assert result.returncode == 2
     assert "inproc or zenoh" in result.stderr
+
+
+def test_experiment_sweeps_profiles_and_tdpa_in_parallel_and_resumes(tmp_path):
+    """Two profiles × TDPA on/off, two at a time: a results.json per run, one summary row per
+    run with its profile, the plots; run again, nothing is redone."""
+    out = tmp_path / "sweep"
+    args = (
+        "experiment",
+        "--duration",
+        "1",
+        "--out",
+        str(out),
+        "--jobs",
+        "2",
+        "--tdpa",
+        "both",
+        "--netem",
+        "none",
+        "--netem",
+        "delay=20ms,loss=10%",
+    )
+    result = run_cli(*args, timeout=600)
+    assert result.returncode == 0, result.stderr
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    assert sorted((r["profile"], r["tdpa"]) for r in rows) == [
+        ("delay=20ms,loss=10%", "False"),
+        ("delay=20ms,loss=10%", "True"),
+        ("none", "False"),
+        ("none", "True"),
+    ]
+    impaired = [r for r in rows if r["profile"] != "none"]
+    for r in impaired:
+        assert float(r["delay_ms"]) == 20.0 and float(r["loss"]) == pytest.approx(0.1)
+        assert int(r["lost"]) > 0 and float(r["mean_delay_ms"]) > 20.0
+    run_dir = out / "inproc-delay=20ms_loss=10pct-tdpa-on-seed0"
+    res = json.loads((run_dir / "results.json").read_text())
+    assert res["tdpa"] is True and res["netem"]["label"] == "delay=20ms,loss=10%"
+    assert res["network"]["impairment"]["to_student"]["loss_rate"] == pytest.approx(0.1, abs=0.03)
+    assert res["passivity"]["min_channel_energy_j"] is not None
+    assert (out / "sweep_delay.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    stamp = (run_dir / "results.json").stat().st_mtime_ns
+    again = run_cli(*args, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert "4 of 4 runs already done" in again.stderr
+    assert (run_dir / "results.json").stat().st_mtime_ns == stamp
+
+
+@pytest.mark.parametrize(
+    "spec, field",
+    [
+        ("delay=-5ms", "delay"),
+        ("loss=150%", "loss"),
+        ("latency=5ms", "latency"),
+        ("delay=5parsecs", "delay"),
+    ],
+)
+def test_bad_netem_specs_are_refused_naming_the_field(tmp_path, spec, field):
+    for cmd in (("experiment", "--out", str(tmp_path)), ("demo", "--out", str(tmp_path / "d"))):
+        result = run_cli(*cmd, "--netem", spec, "--duration", "1")
+        assert result.returncode == 2, (cmd, result.stderr)
+        assert "error:" in result.stderr and field in result.stderr

@@ -38,6 +38,7 @@ def teacher(seq: int = 0, t: float = NOW - 0.01, **changes) -> TeacherState:
         f_h=np.array([1.0, 2.0, -12.0]),
         e_in=0.5,
         e_out=0.25,
+        e_in_f=0.75,
     )
     return TeacherState(**{**values, **changes})
 
@@ -102,7 +103,7 @@ def test_round_trip(msg):
 def test_wire_keys_are_the_field_names_plus_version_and_kind():
     data = raw_map(teacher())
     assert data["v"] == SCHEMA_VERSION and data["k"] == "teacher"
-    assert set(data) == {"v", "k", "seq", "t", "x", "xd", "f_h", "e_in", "e_out"}
+    assert set(data) == {"v", "k", "seq", "t", "x", "xd", "f_h", "e_in", "e_out", "e_in_f"}
     assert set(raw_map(student())) == {
         "v",
         "k",
@@ -143,7 +144,7 @@ CONTENT_CASES = [
     ("not a map", msgpack.packb([1, 2, 3]), "malformed", "map"),
     ("non-string key", msgpack.packb({**raw_map(student()), b"x2": 1}), "malformed", "keys"),
     ("too long", GOOD + b"\x00" * 5000, "malformed", "max_bytes"),
-    ("wrong version", packed(v=2), "version", "v"),
+    ("wrong version", packed(v=SCHEMA_VERSION + 1), "version", "v"),
     ("bool version", packed(v=True), "version", "v"),
     ("missing version", packed(v=...), "version", "v"),
     ("missing field", packed(omega=...), "schema", "omega"),
@@ -200,8 +201,8 @@ def test_receiver_counts_one_rejection(case, payload, kind, field):
 def test_detail_names_the_bad_value():
     with pytest.raises(MessageError, match=r"x\[1\] = 3\.5 outside \[-3\.0, 3\.0\]"):
         decode(packed(x=[0.0, 3.5, 0.0]), "student", LIMITS)
-    with pytest.raises(MessageError, match=r"v = 2 \(int\), expected 1"):
-        decode(packed(v=2), "student", LIMITS)
+    with pytest.raises(MessageError, match=rf"v = 1 \(int\), expected {SCHEMA_VERSION}"):
+        decode(packed(v=1), "student", LIMITS)  # the schema before the force channel's e_in_f
 
 
 def test_not_bytes_is_malformed():
@@ -426,6 +427,7 @@ keys = st.sampled_from(
         "omega",
         "e_in",
         "e_out",
+        "e_in_f",
     ]
 ) | st.text(max_size=5)
 
@@ -484,6 +486,7 @@ teachers = st.builds(
     f_h=vec(1000.0),
     e_in=nonneg(1e9),
     e_out=nonneg(1e9),
+    e_in_f=nonneg(1e9),
 )
 students = st.builds(
     StudentState,

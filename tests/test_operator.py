@@ -50,6 +50,22 @@ def test_z_damping_override(paper):
     assert out.f_h[2] == pytest.approx(paper.skills[0].fz.value(2.4 * 3.0) + 0.5, abs=1e-12)
 
 
+def test_the_arm_stiffens_beyond_its_reach(paper):
+    """Within reach_m of the grasp height the hand is a pure force in z; beyond, a spring."""
+    op = ScriptedOperator(paper, OperatorConfig(reach_m=0.1, reach_stiffness=1000.0))
+    op.step(0.0, np.array([0.45, 0.0, 0.2]), np.zeros(3))  # grasp at z = 0.2
+    t = 10.0
+    fz_demo = paper.skills[0].fz.value(2.4 * t)
+    inside = op.step(t, np.array([0.45, 0.0, 0.12]), np.zeros(3))
+    assert inside.f_h[2] == pytest.approx(fz_demo, abs=1e-12)
+    below = op.step(t, np.array([0.45, 0.0, 0.05]), np.zeros(3))  # 5 cm past the reach
+    assert below.f_h[2] == pytest.approx(fz_demo + 1000.0 * 0.05, abs=1e-9)
+    above = op.step(t, np.array([0.45, 0.0, 0.33]), np.zeros(3))  # 3 cm past, upwards
+    assert above.f_h[2] == pytest.approx(fz_demo - 1000.0 * 0.03, abs=1e-9)
+    with pytest.raises(ConfigError, match="reach_m"):
+        OperatorConfig(reach_m=0.0)
+
+
 def test_approach_starts_at_grasp_and_ramps_smoothly(paper):
     op = ScriptedOperator(paper)
     x_grasp = np.array([0.40, 0.05, 0.2])

@@ -10,7 +10,7 @@ import pytest
 
 from common.lockstep import run_lockstep
 from common.loop import LoopStats
-from common.messages import TeacherState, encode
+from common.messages import SCHEMA_VERSION, TeacherState, encode
 from common.scenario import parse_scenario
 from common.transport import InprocBus
 from student_station.autonomy import AutonomyConfig
@@ -184,7 +184,7 @@ def test_bad_messages_are_dropped_and_counted_and_never_reach_the_controller(pap
     student_end = pair.bus._boxes["student"]
     bad = [
         b"\x00\xff garbage",
-        msgpack.packb({"v": 1, "k": "teacher", "seq": 10**6}),
+        msgpack.packb({"v": SCHEMA_VERSION, "k": "teacher", "seq": 10**6}),  # fields missing
         encode(TeacherState(10**6, 0.0, np.full(3, np.nan), np.zeros(3), np.zeros(3))),
         encode(TeacherState(10**6, 0.0, np.array([50.0, 0, 0]), np.zeros(3), np.zeros(3))),
     ]
