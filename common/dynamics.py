@@ -112,6 +112,15 @@ class PandaDynamics:
         M[self._lower] = M.T[self._lower]
         return M
 
+    def skeleton(self) -> np.ndarray:
+        """The arm as points, base frame (m): its base, every joint's origin, the tool point,
+        at the last :meth:`update` (for the dashboard's 3-D view)."""
+        data = self.data
+        points = [np.zeros(3)]
+        points += [data.oMi[i].translation for i in range(1, self.model.njoints)]
+        points.append(self.x)
+        return np.array(points)
+
     def tool_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tool position and rotation at ``q`` (kinematics only; ``update`` state untouched)."""
         data = self.model.createData()

@@ -55,6 +55,7 @@ class PeerLink:
         self.seq = 0
         self.coupled_since = float("inf")  # clock time the current presence began
         self.delay_s: float | None = None  # recent one-way delay (stamp to acceptance), EWMA
+        self.gaps = 0  # messages missing from the peer's sequence between accepted ones
         self._foh_max_s = 1e-3 * link.foh_max_ms
 
     def poll(self) -> str | None:
@@ -68,6 +69,8 @@ class PeerLink:
         for payload in payloads:
             msg = self.receiver.accept(payload, now)
             if msg is not None:
+                if self.last is not None and msg.seq > self.last.seq + 1:
+                    self.gaps += msg.seq - self.last.seq - 1
                 self.previous, self.last = self.last, msg
                 self.monitor.on_valid(now)
                 d = now - msg.t

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,6 +42,9 @@ from student_station.reference import (
 )
 from student_station.tank import EnergyTank
 
+if TYPE_CHECKING:
+    from common.dashboard import StationLogger
+
 SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 RECOVERY_S = 0.05  # after a stall or stale data, ticks count as disturbed for this long
@@ -66,6 +70,7 @@ class StudentStation(StationClock):
         skill: Skill | None = None,
         on_autonomous: Callable[[Skill, float], None] | None = None,
         impairment: Impairment | None = None,
+        dashboard: StationLogger | None = None,
     ) -> None:
         """``skill``: start from a saved skill, autonomous (η = 1) once the teacher is there.
         ``on_autonomous(skill, t)`` is called with the learned skill each time η reaches 0.99
@@ -96,6 +101,10 @@ class StudentStation(StationClock):
         self.tank = EnergyTank(cfg.tank)
         self.tank_scale = 1.0
         self.tdpa = StudentPassivity(cfg.tdpa)
+        self.dashboard = dashboard  # Rerun logging (common.dashboard), decimated and batched
+        self._cycle: list[np.ndarray] = []  # the reference's x-y over the current period
+        self._cycle_phase = 0.0
+        self._cycle_t = 0.0
         self._moment: np.ndarray | None = None  # feed-forward moment of the reference
         self._coasted = 0  # ticks coasted through since the last tick
         self._stalled_at = float("-inf")  # clock time of the last stall coasted through
@@ -211,11 +220,56 @@ class StudentStation(StationClock):
                 tdpa_beta=self.tdpa.beta,
                 tdpa_drift=self.tdpa.drift,
             )
+        if self.dashboard is not None:
+            self._log_dashboard(self.dashboard, ref, x)
         timer.lap(LOGGING)
         robot.step()
         timer.lap(PHYSICS)
         timer.end()
         self.k += 1
+
+    def _log_dashboard(self, log: StationLogger, ref: Reference, x: np.ndarray) -> None:
+        """The dashboard's signals (SPEC §10) at its rates; one x-y strip per period of Ω."""
+        k, t = self.k, self.sim_time()
+        if log.due_scalar(k):
+            learner = getattr(self.reference, "learner", None)
+            om = np.full(3, np.nan)  # an oscillator's ω only while it follows a moving axis
+            if learner is not None:
+                active = learner.active[:3]
+                om[active] = learner.omega_bar[:3][active]
+            delay = self.link.delay_s
+            log.scalars(
+                t,
+                None,
+                {
+                    "position/x": x[0],
+                    "position/y": x[1],
+                    "position/z": x[2],
+                    "reference/x": ref.x_ref[0],
+                    "reference/y": ref.x_ref[1],
+                    "reference/z": ref.x_ref[2],
+                    "force/fz": self.f_ext[2],
+                    "force/fz_ref": ref.f_ref[2],
+                    "frequency/omega": ref.omega,
+                    "frequency/x": om[0],
+                    "frequency/y": om[1],
+                    "frequency/z": om[2],
+                    "eta": self.eta,
+                    "network/delay_ms": np.nan if delay is None else 1e3 * delay,
+                    "network/lost": float(self.link.gaps),
+                    "tdpa/observed_j": self.tdpa.port.observed_j,
+                },
+            )
+            if ref.omega > 0.0:  # the learned DMP's x-y, one strip per cycle (P1 Fig. 4 f-j)
+                self._cycle.append(ref.x_ref[:2].copy())
+                self._cycle_phase += ref.omega * (t - self._cycle_t)
+                if self._cycle_phase >= 2.0 * np.pi and len(self._cycle) > 2:
+                    log.dmp_cycle(t, np.array(self._cycle))
+                    self._cycle = [self._cycle[-1]]
+                    self._cycle_phase -= 2.0 * np.pi
+            self._cycle_t = t
+        if log.due_spatial(k):
+            log.arm(t, None, self.robot.dyn.skeleton(), x, self.f_ext)
 
     def _coupled_force(self, teacher: TeacherState, ref: Reference, w: float) -> np.ndarray:
         """u_s of P1 (4)-(8) while the teacher is there; blended from the safe hold while the

@@ -8,6 +8,8 @@ ramps in again without any restart.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from common.loop import SectionTimer
@@ -23,6 +25,9 @@ from netem.model import Impairment
 from teacher_station.config import TeacherConfig
 from teacher_station.controller import hold_force, pull_force, render_force
 from teacher_station.operator import ScriptedOperator
+
+if TYPE_CHECKING:
+    from common.dashboard import StationLogger
 
 CONTACT_FADE_N = 2.0  # rendered force over which the delay damping fades in
 SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
@@ -42,6 +47,7 @@ class TeacherStation(StationClock):
         transport: Transport,
         trace_capacity: int = 360_000,
         impairment: Impairment | None = None,
+        dashboard: StationLogger | None = None,
     ) -> None:
         self.cfg = cfg
         self.scenario = scenario
@@ -61,6 +67,7 @@ class TeacherStation(StationClock):
         self._coasted = 0  # ticks coasted through since the last tick
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         self.tdpa = TeacherPassivity(cfg.tdpa)
+        self.dashboard = dashboard  # Rerun logging (common.dashboard), decimated and batched
         self.delay_damping = 0.0  # N s/m, see TdpaConfig.delay_damping_n_m
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
@@ -155,12 +162,35 @@ class TeacherStation(StationClock):
                 tdpa_alpha=self.tdpa.alpha,
                 delay_damping=self.delay_damping,
             )
+        if self.dashboard is not None:
+            self._log_dashboard(self.dashboard, x, op.f_h, u_remote)
         timer.lap(LOGGING)
         robot.apply_tool_force(op.f_h)  # the operator's hand is part of the simulated world
         robot.step()
         timer.lap(PHYSICS)
         timer.end()
         self.k += 1
+
+    def _log_dashboard(
+        self, log: StationLogger, x: np.ndarray, f_h: np.ndarray, f_remote: np.ndarray
+    ) -> None:
+        """The dashboard's signals (SPEC §10) at its rates."""
+        k, t = self.k, self.sim_time()
+        if log.due_scalar(k):
+            delay = self.link.delay_s
+            log.scalars(
+                t,
+                None,
+                {
+                    "render/fz": f_remote[2],
+                    "operator_force": float(np.sqrt(f_h @ f_h)),
+                    "network/delay_ms": np.nan if delay is None else 1e3 * delay,
+                    "network/lost": float(self.link.gaps),
+                    "tdpa/observed_j": self.tdpa.port.observed_j,
+                },
+            )
+        if log.due_spatial(k):
+            log.arm(t, None, self.robot.dyn.skeleton(), x, f_remote)
 
     def delay_damper(self, f_render: np.ndarray, xd: np.ndarray) -> np.ndarray:
         """The delay damping along the table's normal (z, SPEC §5), the direction the delayed

@@ -199,6 +199,31 @@ def paper_scenario(scenario: Scenario, seconds: float | None) -> dict:
     }
 
 
+def dashboard_tick_ratio(scenario: Scenario, seconds: float) -> dict:
+    """Both stations in process with Rerun logging to a file (the default rates) against none:
+    the mean tick cost of each, and the ratio on / off (SPEC §13 ``dashboard_tick_ratio``)."""
+    from common.dashboard import parse_mode
+
+    figures = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, mode in (("off", "off"), ("on", f"save:{Path(tmp) / 'bench.rrd'}")):
+            run = run_inproc(
+                scenario,
+                TeacherConfig(),
+                StudentConfig(),
+                seconds,
+                dashboard=parse_mode(mode),
+                session="bench",
+            )
+            n = run.student_loop["ticks"]
+            figures[name] = 1e6 * run.wall_s / n  # both stations' ticks and the bus, per round
+    return {
+        "off_us": figures["off"],
+        "on_us": figures["on"],
+        "ratio": figures["on"] / figures["off"],
+    }
+
+
 def netem_us_per_message(n: int = 20_000) -> dict:
     """The impairment layer's cost (offer + release) per message of a 1 kHz stream of real
     payloads, with delay, jitter and burst loss, against decoding the same payloads."""
@@ -300,6 +325,7 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         ("rtt_us", lambda: rtt(200 if quick else 2000)),
         ("deadline_misses", lambda: deadline_misses(scenario_path, 2.0 if quick else 10.0)),
         ("paper_scenario", lambda: paper_scenario(scenario, 2.0 if quick else None)),
+        ("dashboard", lambda: dashboard_tick_ratio(scenario, 1.0 if quick else 10.0)),
         ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
         ("tdpa_us_per_message", lambda: tdpa_us_per_message(2000 if quick else 20_000)),
         ("sweep", lambda: sweep_throughput(scenario, scenario_path, 1.0 if quick else 10.0)),
@@ -311,6 +337,9 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         value = fn()
         if name == "stations":
             out.update(value)
+        elif name == "dashboard":
+            out["dashboard_tick_ratio"] = value["ratio"]
+            out["dashboard_tick_us"] = value
         elif name == "netem":
             out["netem_us_per_message"] = value["impairment"]
             out["netem_vs_decode"] = value

@@ -75,24 +75,37 @@ def _loop_config(config: Path | None) -> LoopConfig:
     return load_config(LoopConfig, config, "loop")
 
 
-def _run_station(role: str, build, session, config, connect, listen, duration, out, wait_peer):
+def _run_station(
+    role: str, build, session, config, connect, listen, duration, out, wait_peer, rerun="off"
+):
     from common.zenoh_link import ZenohTransport
-    from teleteach.runtime import RunLimits, StopFlag, run_realtime, write_station_outputs
+    from teleteach.runtime import (
+        RunLimits,
+        StopFlag,
+        close_dashboard,
+        open_dashboard,
+        run_realtime,
+        write_station_outputs,
+    )
 
     logging.basicConfig(level=logging.INFO, format=f"{role}: %(message)s", stream=sys.stderr)
     stop = StopFlag()
     stop.install()
     zcfg = _zenoh_config(config, listen, connect)
     loop_cfg = _loop_config(config)
+    dash_cfg = _dashboard(rerun)
     transport = ZenohTransport(role, session, zcfg)
+    # the dashboard opens before the loop takes real-time priority (Rerun's threads inherit it)
+    stream, loggers = open_dashboard(dash_cfg, session, role, 1.0 / loop_cfg.rate_hz)
     try:
-        station, default_duration = build(transport)
+        station, default_duration = build(transport, loggers.get(role))
         limits = RunLimits(duration if duration is not None else default_duration, wait_peer)
         summary = run_realtime(station, loop_cfg, limits, stop)
         if out is not None:
             path = write_station_outputs(station, summary, out)
             console.print(f"{role}: wrote {path}")
     finally:
+        close_dashboard(stream, loggers)
         transport.close()
     if not summary["peer_seen"]:
         raise TeleteachError(f"{role}: stopped before any peer appeared")
@@ -129,6 +142,22 @@ def _impairment(netem: str | None, role: str, seed: int):
     return incoming_impairment(parse_profile(netem), role, seed) if netem else None
 
 
+RerunOpt = Annotated[
+    str,
+    typer.Option(
+        "--rerun",
+        help="Live dashboard: spawn (a viewer), serve (web viewer), connect[:URL], "
+        "save:PATH.rrd, or off.",
+    ),
+]
+
+
+def _dashboard(mode: str):
+    from common.dashboard import parse_mode
+
+    return parse_mode(mode)
+
+
 SkillOpt = Annotated[
     Path | None,
     typer.Option(help="Start from this saved skill file and run it autonomously (η = 1)."),
@@ -157,6 +186,7 @@ def student(
     netem: NetemOpt = None,
     netem_seed: NetemSeedOpt = 0,
     tdpa: TdpaOpt = None,
+    rerun: RerunOpt = "off",
 ) -> None:
     """Run the student station (the robot on the table) in real time over Zenoh."""
     from student_station.skill_file import SkillLibrary, load_skill
@@ -171,19 +201,29 @@ def student(
             scn = load_scenario(scenario) if scenario is not None else None
             library = SkillLibrary(skills, scenario_namer(scn) if scn is not None else None)
 
-        def build(transport):
+        def build(transport, dashboard):
             st = StudentStation(
                 cfg,
                 transport,
                 skill=start,
                 on_autonomous=library.save if library is not None else None,
                 impairment=impairment,
+                dashboard=dashboard,
             )
             return st, 3600.0
 
         try:
             _run_station(
-                "student", build, session, config, connect, listen, duration, out, wait_peer
+                "student",
+                build,
+                session,
+                config,
+                connect,
+                listen,
+                duration,
+                out,
+                wait_peer,
+                rerun,
             )
         finally:
             if library is not None:
@@ -207,6 +247,7 @@ def teacher(
     netem: NetemOpt = None,
     netem_seed: NetemSeedOpt = 0,
     tdpa: TdpaOpt = None,
+    rerun: RerunOpt = "off",
 ) -> None:
     """Run the teacher station (the scripted operator on the teacher robot) in real time."""
     from teacher_station.station import TeacherStation
@@ -216,10 +257,15 @@ def teacher(
         scn = load_scenario(scenario or default_scenario_path())
         impairment = _impairment(netem, "teacher", netem_seed)
 
-        def build(transport):
-            return TeacherStation(cfg, scn, transport, impairment=impairment), scn.duration_s
+        def build(transport, dashboard):
+            station = TeacherStation(
+                cfg, scn, transport, impairment=impairment, dashboard=dashboard
+            )
+            return station, scn.duration_s
 
-        _run_station("teacher", build, session, config, connect, listen, duration, out, wait_peer)
+        _run_station(
+            "teacher", build, session, config, connect, listen, duration, out, wait_peer, rerun
+        )
     except TeleteachError as exc:
         raise _fail(exc) from None
 
@@ -243,6 +289,14 @@ def demo(
     netem: NetemOpt = None,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise and the impairment.")] = 0,
     tdpa: TdpaOpt = None,
+    rerun: Annotated[
+        str | None,
+        typer.Option(
+            "--rerun",
+            help="Live dashboard: spawn, serve, connect[:URL], save:PATH.rrd or off "
+            "(default: save:<out>/dashboard.rrd).",
+        ),
+    ] = None,
 ) -> None:
     """Run both stations as two processes over Zenoh on loopback and summarise the run."""
     from netem.spec import parse_profile
@@ -255,6 +309,8 @@ def demo(
         _tdpa_sets(tdpa)  # validates
         session = session or f"demo-{uuid.uuid4().hex[:8]}"
         out = out or Path("runs") / time.strftime(f"demo-%Y%m%d-%H%M%S-{session[-4:]}")
+        rerun = rerun or f"save:{out / 'dashboard.rrd'}"
+        _dashboard(rerun)  # validates
         results = run_demo(
             scn_path,
             scn,
@@ -267,11 +323,16 @@ def demo(
             seed=seed,
             netem=profile,
             tdpa=None if tdpa is None else tdpa == "on",
+            rerun=rerun,
         )
     except TeleteachError as exc:
         raise _fail(exc) from None
     print_summary(results, Console())
     Console().print(f"results: {out / 'results.json'}")
+    if results.get("dashboard"):
+        Console().print(
+            f"dashboard: {results['dashboard']} (watch it: uv run rerun {results['dashboard']})"
+        )
 
 
 @app.command()
@@ -307,6 +368,12 @@ def experiment(
     jobs: Annotated[
         int | None, typer.Option(min=1, help="In-process runs at a time (default: one per core).")
     ] = None,
+    rerun: Annotated[
+        str,
+        typer.Option(
+            "--rerun", help="save: log each run to dashboard.rrd beside its results.json; off."
+        ),
+    ] = "off",
 ) -> None:
     """Sweep impairment profiles × TDPA × seeds: results.json per run, summary.csv, plots.
     Runs already done in --out are not redone."""
@@ -318,6 +385,8 @@ def experiment(
             raise ConfigError(f"--transport must be inproc or zenoh, got {transport!r}")
         if tdpa not in TDPA_CHOICES:
             raise ConfigError(f"--tdpa must be on, off or both, got {tdpa!r}")
+        if rerun not in ("off", "save"):
+            raise ConfigError(f"--rerun for an experiment must be save or off, got {rerun!r}")
         scn_path = scenario or default_scenario_path()
         scn = load_scenario(scn_path)
         s_cfg = load_config(StudentConfig, config, "student", set_student or ())
@@ -337,6 +406,7 @@ def experiment(
             console,
             duration,
             jobs,
+            rerun == "save",
         )
     except TeleteachError as exc:
         raise _fail(exc) from None
@@ -403,7 +473,7 @@ def bench(
     scn_path = scenario or default_scenario_path()
     scn = load_scenario(scn_path)
     with Progress(console=console, transient=True) as progress:
-        task = progress.add_task("bench", total=10)
+        task = progress.add_task("bench", total=11)
 
         def step(name):
             progress.update(task, advance=1, description=name)

@@ -83,12 +83,15 @@ def run_demo(
     progress: bool = True,
     netem: NetemProfile | None = None,
     tdpa: bool | None = None,
+    rerun: str = "off",
 ) -> dict:
     """Start both stations, wait for both, merge their reports into ``out/results.json``.
 
     The student saves the skills it reaches autonomy with in ``out/skills``; ``seed`` seeds its
     sensor noise and the impairment (``netem``: each station impairs the direction it
-    receives); ``tdpa`` switches the passivity controllers of both (None: as configured)."""
+    receives); ``tdpa`` switches the passivity controllers of both (None: as configured);
+    ``rerun`` is the dashboard mode of both (with ``save:PATH``, each station writes its part
+    and they are merged into PATH, one recording)."""
     out.mkdir(parents=True, exist_ok=True)
     endpoint = listen or loopback_endpoint(free_tcp_port())
     duration = scenario.duration_s if duration is None else duration
@@ -108,6 +111,10 @@ def run_demo(
     if netem is not None and not netem.is_null:
         for role in extra:
             extra[role] += ["--netem", profile_argument(netem), "--netem-seed", str(seed)]
+    server = _start_viewer(rerun, console)  # serve: one viewer for both station processes
+    station_rerun = f"connect:{server.url}" if server is not None else rerun
+    for role in extra:
+        extra[role] += ["--rerun", station_rerun]
     try:
         for role in ("student", "teacher"):
             cmd = station_command(
@@ -125,6 +132,9 @@ def run_demo(
                 procs[role] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
         _wait(procs, logs, console, duration if progress else None)
     finally:
+        if server is not None:
+            console.print(f"demo: the web viewer stops with the demo ({server.web_url})")
+            server.stop()
         for p in procs.values():
             if p.poll() is None:
                 p.terminate()
@@ -147,8 +157,43 @@ def run_demo(
         netem=netem_entry(netem),
         skills=skills,
     )
+    dashboard = _merge_dashboard(rerun)
+    if dashboard is not None:
+        results["dashboard"] = str(dashboard)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
+
+
+def _start_viewer(rerun: str, console: Console):
+    """With ``serve``, a web viewer and gRPC server in their own process (a station's would
+    die with it); the stations connect to it. None otherwise."""
+    from common.dashboard import parse_mode, start_server
+
+    cfg = parse_mode(rerun)
+    if cfg.kind != "serve":
+        return None
+    server = start_server(cfg)
+    console.print(f"demo: dashboard at {server.web_url}")
+    return server
+
+
+def _merge_dashboard(rerun: str) -> Path | None:
+    """With ``save:PATH``, merge the two stations' parts into PATH (one recording)."""
+    from common.dashboard import parse_mode, part_path
+
+    cfg = parse_mode(rerun)
+    if cfg.kind != "save":
+        return None
+    from common.dashboard import merge_recordings
+
+    parts = [part_path(cfg.path, role) for role in ("teacher", "student")]
+    parts = [p for p in parts if p.is_file()]
+    if not parts:
+        return None
+    merge_recordings(parts, cfg.path)
+    for p in parts:
+        p.unlink()
+    return cfg.path
 
 
 def _wait(
@@ -275,6 +320,13 @@ def print_bench(b: dict, console: Console) -> None:
         f"{100 * d['project']:.2f}% / {100 * d['bare_loop']:.2f}%",
         "",
     )
+    if "dashboard_tick_ratio" in b:
+        dv = b["dashboard_tick_us"]
+        table.add_row(
+            "in-process round (both ticks), Rerun logging on / off (µs)",
+            f"{dv['on_us']:.0f} / {dv['off_us']:.0f}",
+            f"×{b['dashboard_tick_ratio']:.3f}",
+        )
     if "netem_us_per_message" in b:
         nv = b["netem_vs_decode"]
         table.add_row(

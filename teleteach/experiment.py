@@ -88,9 +88,10 @@ def run_one_inproc(
     duration_s: float | None = None,
     on_progress=None,
     profile: NetemProfile | None = None,
+    rerun: bool = False,
 ) -> dict:
     """One in-process run, the student's sensor noise and the impairment seeded by ``seed``;
-    writes ``out``."""
+    writes ``out`` (with ``rerun``, the dashboard's recording too: ``out/dashboard.rrd``)."""
     out.mkdir(parents=True, exist_ok=True)
     cfg = dataclasses.replace(
         student_cfg, sensing=dataclasses.replace(student_cfg.sensing, seed=seed)
@@ -133,7 +134,7 @@ def _finished(run_dir: Path) -> dict | None:
 
 def _worker(args) -> dict:
     """One in-process run in a worker process; progress goes through ``queue``."""
-    scenario, teacher_cfg, student_cfg, spec, run_dir, duration, queue, key = args
+    scenario, teacher_cfg, student_cfg, spec, run_dir, duration, queue, key, rerun = args
 
     def on_progress(t_s: float) -> None:
         if queue is not None:
@@ -148,6 +149,7 @@ def _worker(args) -> dict:
         duration,
         on_progress,
         spec.profile,
+        rerun,
     )
 
 
@@ -165,6 +167,7 @@ def run_experiment(
     console: Console,
     duration_s: float | None = None,
     jobs: int | None = None,
+    rerun: bool = False,
 ) -> list[dict]:
     """Every run of ``runs`` into ``out/<run>/``; in process ``jobs`` at a time (default: one
     per core), over Zenoh one at a time. Returns every run's results, in ``runs`` order."""
@@ -221,6 +224,7 @@ def run_experiment(
                     progress=False,
                     netem=spec.profile,
                     tdpa=spec.tdpa,
+                    rerun=f"save:{dirs[i] / 'dashboard.rrd'}" if rerun else "off",
                 )
                 bar.update(task, advance=duration)
     done = [r for r in results if r is not None]
@@ -232,7 +236,18 @@ def run_experiment(
 
 
 def _run_inproc_pool(
-    scenario, teacher_cfg, student_cfg, runs, dirs, todo, duration, results, bar, task, jobs
+    scenario,
+    teacher_cfg,
+    student_cfg,
+    runs,
+    dirs,
+    todo,
+    duration,
+    results,
+    bar,
+    task,
+    jobs,
+    rerun=False,
 ) -> None:
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo) or 1))
     if jobs == 1:  # in this process: no pickling, the progress bar fed directly
@@ -251,6 +266,7 @@ def _run_inproc_pool(
                 duration,
                 progress,
                 runs[i].profile,
+                rerun,
             )
             bar.update(task, completed=base + duration)
         return
@@ -263,7 +279,17 @@ def _run_inproc_pool(
         futures = {
             pool.submit(
                 _worker,
-                (scenario, teacher_cfg, student_cfg, runs[i], dirs[i], duration, progress_q, i),
+                (
+                    scenario,
+                    teacher_cfg,
+                    student_cfg,
+                    runs[i],
+                    dirs[i],
+                    duration,
+                    progress_q,
+                    i,
+                    rerun,
+                ),
             ): i
             for i in todo
         }

@@ -17,6 +17,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from common.errors import StationError
 from common.lockstep import run_lockstep
@@ -25,6 +26,9 @@ from common.scenario import Scenario
 from common.transport import InprocBus
 from netem.model import Impairment
 from netem.spec import NetemProfile
+
+if TYPE_CHECKING:
+    from common.dashboard import DashboardConfig
 from student_station.config import StudentConfig
 from student_station.learner import Skill
 from student_station.skill_file import SkillLibrary
@@ -161,6 +165,33 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
+def open_dashboard(
+    cfg: DashboardConfig | None, session: str, role: str | None, dt: float
+) -> tuple[object | None, dict]:
+    """A Rerun stream and a logger per station this process runs (``role``, or both if None);
+    nothing when off. Opened before the loop takes real-time priority (Rerun's threads would
+    inherit it)."""
+    if cfg is None or not cfg.enabled:
+        return None, {}
+    from common.dashboard import StationLogger, open_stream
+
+    stream = open_stream(cfg, session, role)
+    if stream is None:
+        return None, {}
+    roles = ("teacher", "student") if role is None else (role,)
+    return stream, {r: StationLogger(stream, r, cfg, dt) for r in roles}
+
+
+def close_dashboard(stream, loggers: dict) -> None:
+    if stream is None:
+        return
+    from common.dashboard import close_stream
+
+    for logger in loggers.values():
+        logger.close()
+    close_stream(stream)
+
+
 def incoming_impairment(profile: NetemProfile | None, role: str, seed: int) -> Impairment | None:
     """The impairment of the direction that arrives at ``role`` (None if it impairs nothing).
 
@@ -194,18 +225,23 @@ def run_inproc(
     library: SkillLibrary | None = None,
     netem: NetemProfile | None = None,
     net_seed: int = 0,
+    dashboard: DashboardConfig | None = None,
+    session: str = "inproc",
 ) -> InprocRun:
     """Both stations in lockstep over the in-memory bus, on simulated time.
 
     ``skill``: the student starts from it; ``library``: where the student's learned skills go;
-    ``netem``: the impairment of each direction, seeded by ``net_seed`` (unless it has a seed).
+    ``netem``: the impairment of each direction, seeded by ``net_seed`` (unless it has a seed);
+    ``dashboard``: Rerun logging of both stations into one recording named ``session``.
     """
     bus = InprocBus()
+    stream, loggers = open_dashboard(dashboard, session, None, teacher_cfg.scene.timestep_s)
     teacher = TeacherStation(
         teacher_cfg,
         scenario,
         bus.end("teacher"),
         impairment=incoming_impairment(netem, "teacher", net_seed),
+        dashboard=loggers.get("teacher"),
     )
     student = StudentStation(
         student_cfg,
@@ -213,13 +249,17 @@ def run_inproc(
         skill=skill,
         on_autonomous=library.save if library is not None else None,
         impairment=incoming_impairment(netem, "student", net_seed),
+        dashboard=loggers.get("student"),
     )
     if abs(teacher.dt - student.dt) > 1e-12:
         raise StationError(f"stations step at different rates: {teacher.dt} vs {student.dt} s")
     n = int(round(duration_s / student.dt))
     stats = [LoopStats(1.0 / teacher.dt), LoopStats(1.0 / student.dt)]
     t0 = time.perf_counter()
-    run_lockstep([teacher, student], bus.flush, n, stats, on_tick)
+    try:
+        run_lockstep([teacher, student], bus.flush, n, stats, on_tick)
+    finally:
+        close_dashboard(stream, loggers)
     wall = time.perf_counter() - t0
     for st in stats:
         st.wall_s = wall

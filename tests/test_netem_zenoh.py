@@ -47,3 +47,12 @@ def test_the_student_learns_s1_over_an_impaired_zenoh_link(tmp_path):
     pas = results["passivity"]
     assert not pas["diverged"]
     assert pas["teacher"]["min_observed_j"] >= -1e-9 and pas["student"]["min_observed_j"] >= -1e-9
+    # the demo's default dashboard: both station processes in one recording file (issue 6)
+    from common.dashboard import read_entity_counts, read_recording_ids
+
+    rrd = out / "dashboard.rrd"
+    assert results["dashboard"] == str(rrd)
+    assert len(read_recording_ids(rrd)) == 1  # one recording, named after the session
+    roots = {p.split("/")[1] for p in read_entity_counts(rrd)}
+    assert {"student", "teacher"} <= roots
+    assert not list(out.glob("dashboard.*.rrd"))  # the parts were merged away
