@@ -93,7 +93,7 @@ def _run_station(
     stop.install()
     zcfg = _zenoh_config(config, listen, connect)
     loop_cfg = _loop_config(config)
-    dash_cfg = _dashboard(rerun)
+    dash_cfg = _dashboard(rerun, config)
     transport = ZenohTransport(role, session, zcfg)
     # the dashboard opens before the loop takes real-time priority (Rerun's threads inherit it)
     stream, loggers = open_dashboard(dash_cfg, session, role, 1.0 / loop_cfg.rate_hz)
@@ -152,10 +152,15 @@ RerunOpt = Annotated[
 ]
 
 
-def _dashboard(mode: str):
-    from common.dashboard import parse_mode
+def _dashboard(mode: str, config: Path | None = None):
+    """--rerun with the rates and ports of the config file's [dashboard] table, if any."""
+    import dataclasses
 
-    return parse_mode(mode)
+    from common.dashboard import DashboardConfig, parse_mode
+
+    parse_mode(mode)  # the mode's own error first
+    cfg = load_config(DashboardConfig, config, "dashboard")
+    return dataclasses.replace(cfg, mode=mode.strip())
 
 
 SkillOpt = Annotated[
@@ -310,7 +315,7 @@ def demo(
         session = session or f"demo-{uuid.uuid4().hex[:8]}"
         out = out or Path("runs") / time.strftime(f"demo-%Y%m%d-%H%M%S-{session[-4:]}")
         rerun = rerun or f"save:{out / 'dashboard.rrd'}"
-        _dashboard(rerun)  # validates
+        _dashboard(rerun, config)  # validates
         results = run_demo(
             scn_path,
             scn,

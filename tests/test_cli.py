@@ -199,3 +199,10 @@ def test_bad_netem_specs_are_refused_naming_the_field(tmp_path, spec, field):
         result = run_cli(*cmd, "--netem", spec, "--duration", "1")
         assert result.returncode == 2, (cmd, result.stderr)
         assert "error:" in result.stderr and field in result.stderr
+
+
+@pytest.mark.parametrize("mode", ["bogus", "save:", "save:run.txt"])
+def test_bad_rerun_modes_are_refused(tmp_path, mode):
+    result = run_cli("demo", "--out", str(tmp_path / "d"), "--duration", "1", "--rerun", mode)
+    assert result.returncode == 2, result.stderr
+    assert "--rerun" in result.stderr
