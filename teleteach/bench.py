@@ -273,7 +273,8 @@ def tdpa_us_per_message(n: int = 20_000) -> float:
 
 def sweep_throughput(scenario: Scenario, scenario_path, seconds: float) -> dict:
     """A small sweep (two profiles × TDPA on/off) in process: simulated seconds per wall second
-    with one run per core, against the same runs one at a time."""
+    with one run per core, against the same runs one at a time in this process (the pool's
+    start-up, a fresh interpreter importing MuJoCo and Pinocchio per worker, is included)."""
     import os
 
     from rich.console import Console
@@ -328,7 +329,7 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         ("dashboard", lambda: dashboard_tick_ratio(scenario, 1.0 if quick else 10.0)),
         ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
         ("tdpa_us_per_message", lambda: tdpa_us_per_message(2000 if quick else 20_000)),
-        ("sweep", lambda: sweep_throughput(scenario, scenario_path, 1.0 if quick else 10.0)),
+        ("sweep", lambda: sweep_throughput(scenario, scenario_path, 1.0 if quick else 30.0)),
     ]
     out: dict = {}
     for name, fn in steps:

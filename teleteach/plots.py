@@ -230,8 +230,8 @@ def plot_sweep(rows: list[dict], out_dir: Path) -> list[Path]:
 
     ``sweep_delay.png``: every metric against one-way delay, over the loss-free runs (all runs
     if fewer than two delays are loss-free), if there are ≥ 2 distinct delays.
-    ``sweep_loss.png``: against loss over the runs at the smallest delay, if they have ≥ 2
-    distinct losses. Missing ``delay_ms`` / ``loss`` count as 0.
+    ``sweep_loss.png``: against loss over the runs at the delay with the most distinct losses
+    (the smallest such delay), if that is ≥ 2. Missing ``delay_ms`` / ``loss`` count as 0.
     """
     runs = [_run(r) for r in rows]
     if not runs:
@@ -257,7 +257,12 @@ def plot_sweep(rows: list[dict], out_dir: Path) -> list[Path]:
             )
         )
 
-    d0 = min(r.delay_ms for r in runs)
+    # the delay at which the most losses were swept (the smallest of those if tied)
+    delays = sorted(_distinct(r.delay_ms for r in runs))
+    d0 = max(
+        delays,
+        key=lambda d: (len(_distinct(r.loss for r in runs if _close(r.delay_ms, d))), -d),
+    )
     by_loss = [r for r in runs if _close(r.delay_ms, d0)]
     if len(_distinct(r.loss for r in by_loss)) >= 2:
         out_dir.mkdir(parents=True, exist_ok=True)
