@@ -104,6 +104,11 @@ def run_one_inproc(
         if on_progress is not None and k % every == 0:
             on_progress(k * 1e-3)
 
+    dashboard = None
+    if rerun:
+        from common.dashboard import parse_mode
+
+        dashboard = parse_mode(f"save:{out / 'dashboard.rrd'}")
     run = run_inproc(
         scenario,
         teacher_cfg,
@@ -113,6 +118,8 @@ def run_one_inproc(
         library=library,
         netem=profile,
         net_seed=seed,
+        dashboard=dashboard,
+        session=out.name,
     )
     for station, loop in ((run.teacher, run.teacher_loop), (run.student, run.student_loop)):
         write_station_outputs(station, loop, out)
@@ -132,14 +139,8 @@ def _finished(run_dir: Path) -> dict | None:
     return results if isinstance(results, dict) and "skills" in results else None
 
 
-def _worker(args) -> dict:
-    """One in-process run in a worker process; progress goes through ``queue``."""
-    scenario, teacher_cfg, student_cfg, spec, run_dir, duration, queue, key, rerun = args
-
-    def on_progress(t_s: float) -> None:
-        if queue is not None:
-            queue.put((key, t_s))
-
+def _run_spec(scenario, teacher_cfg, student_cfg, spec, run_dir, duration, on_progress, rerun):
+    """One run of a sweep, in process: its TDPA setting, seed and profile."""
     return run_one_inproc(
         scenario,
         with_tdpa(teacher_cfg, spec.tdpa),
@@ -150,6 +151,18 @@ def _worker(args) -> dict:
         on_progress,
         spec.profile,
         rerun,
+    )
+
+
+def _worker(args) -> dict:
+    """:func:`_run_spec` in a worker process; progress goes through ``queue``."""
+    scenario, teacher_cfg, student_cfg, spec, run_dir, duration, queue, key, rerun = args
+
+    def on_progress(t_s: float) -> None:
+        queue.put((key, t_s))
+
+    return _run_spec(
+        scenario, teacher_cfg, student_cfg, spec, run_dir, duration, on_progress, rerun
     )
 
 
@@ -203,6 +216,7 @@ def run_experiment(
                 bar,
                 task,
                 jobs,
+                rerun,
             )
         else:
             from teleteach.demo import run_demo
@@ -257,16 +271,8 @@ def _run_inproc_pool(
             def progress(t_s: float, base=base) -> None:
                 bar.update(task, completed=base + t_s)
 
-            results[i] = run_one_inproc(
-                scenario,
-                with_tdpa(teacher_cfg, runs[i].tdpa),
-                with_tdpa(student_cfg, runs[i].tdpa),
-                runs[i].seed,
-                dirs[i],
-                duration,
-                progress,
-                runs[i].profile,
-                rerun,
+            results[i] = _run_spec(
+                scenario, teacher_cfg, student_cfg, runs[i], dirs[i], duration, progress, rerun
             )
             bar.update(task, completed=base + duration)
         return

@@ -206,3 +206,14 @@ def test_bad_rerun_modes_are_refused(tmp_path, mode):
     result = run_cli("demo", "--out", str(tmp_path / "d"), "--duration", "1", "--rerun", mode)
     assert result.returncode == 2, result.stderr
     assert "--rerun" in result.stderr
+
+
+def test_experiment_logs_each_run_to_a_dashboard_beside_its_results(tmp_path):
+    out = tmp_path / "exp"
+    result = run_cli("experiment", "--duration", "1", "--out", str(out), "--rerun", "save")
+    assert result.returncode == 0, result.stderr
+    from common.dashboard import read_entity_counts
+
+    rrd = out / "inproc-none-tdpa-off-seed0" / "dashboard.rrd"
+    roots = {p.split("/")[1] for p in read_entity_counts(rrd)}
+    assert {"student", "teacher"} <= roots

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import logging
 import socket
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -229,7 +228,6 @@ def test_off_is_a_no_op():
     dash.close_stream(None)
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="display check is Linux-only")
 def test_spawn_without_display_degrades(monkeypatch, caplog):
     for var in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"):
         monkeypatch.delenv(var, raising=False)
