@@ -22,6 +22,12 @@ if TYPE_CHECKING:
 
 _log = logging.getLogger("teleteach.link")
 DELAY_EWMA = 0.002  # weight of each accepted message in PeerLink.delay_s (0.5 s at 1 kHz)
+# s, time constant of the low-pass on the peer's differenced acceleration. It band-limits the
+# prediction, whose gain grows as (ωτ)²/2: at 10 ms a 10 Hz contact chatter went round the
+# bilateral loop and grew (S2 at 50 ms: the SR rang at 0.5 m/s); at 50 ms a skill's motion
+# (ω ≤ 2π·1 Hz) keeps 95% of its acceleration and 10 Hz is cut to 30%.
+ACCEL_FILTER_S = 0.05
+ACCEL_MAX = 13.0  # m/s², the Panda's Cartesian translational acceleration limit (libfranka)
 
 
 class PeerLink:
@@ -57,6 +63,8 @@ class PeerLink:
         self.delay_s: float | None = None  # recent one-way delay (stamp to acceptance), EWMA
         self.gaps = 0  # messages missing from the peer's sequence between accepted ones
         self._foh_max_s = 1e-3 * link.foh_max_ms
+        # the peer's acceleration: its velocities differenced over their stamps, low-passed
+        self.accel = np.zeros(3)
 
     def poll(self) -> str | None:
         """Take every pending message; returns "present" / "lost" when presence changes."""
@@ -71,6 +79,7 @@ class PeerLink:
             if msg is not None:
                 if self.last is not None and msg.seq > self.last.seq + 1:
                     self.gaps += msg.seq - self.last.seq - 1
+                self._track_accel(msg)
                 self.previous, self.last = self.last, msg
                 self.monitor.on_valid(now)
                 d = now - msg.t
@@ -82,6 +91,7 @@ class PeerLink:
             self.coupled_since = now
         elif event == "lost":
             self.receiver.reset_sequence()  # a restarted peer counts its seq from 0 again
+            self.accel = np.zeros(3)
             self.coupled_since = float("inf")
         if event is not None:  # rare: once per change of presence
             _log.info("%s %s at t=%.3f", peer_of(self.role), event, now)
@@ -107,6 +117,35 @@ class PeerLink:
         cap = self._foh_max_s if max_s is None else max_s
         age = min(max(self.clock() - msg.t, 0.0), cap)
         return msg.x + age * msg.xd
+
+    def _track_accel(self, msg: Message) -> None:
+        last = self.last
+        if last is None:
+            self.accel = np.zeros(3)
+            return
+        h = msg.t - last.t
+        if h <= 0.0:
+            return
+        a = (msg.xd - last.xd) / h
+        self.accel = self.accel + (h / (ACCEL_FILTER_S + h)) * (a - self.accel)
+        norm = float(np.sqrt(self.accel @ self.accel))
+        if norm > ACCEL_MAX:  # an impact or a restarted peer, not a motion to predict
+            self.accel = self.accel * (ACCEL_MAX / norm)
+
+    def predicted(self, msg: Message, max_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The peer's position and velocity carried forward from its stamp to now, for at most
+        ``max_s``: in the table's plane at constant acceleration (x + τ ẋ + τ² ẍ / 2, ẋ + τ ẍ),
+        along its normal to first order (there the motion is the contact's compliance, and
+        its differenced acceleration is noise). To first order only, a periodic motion at ω
+        comes out (ωτ)²/2 too large, and the delayed velocity in a PD acts as an extra
+        stiffness D τ ω²: 2-3% of a line's amplitude at 50 ms, which the student learns."""
+        tau = min(max(self.clock() - msg.t, 0.0), max_s)
+        x, xd = msg.x + tau * msg.xd, np.array(msg.xd, dtype=float)
+        if msg is self.last:
+            a = self.accel[:2]
+            x[:2] += (0.5 * tau * tau) * a
+            xd[:2] += tau * a
+        return x, xd
 
     def held(self, msg: Message, field: str) -> np.ndarray:
         """Any vector field of the peer's last message carried forward to now at the rate seen

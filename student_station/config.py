@@ -41,7 +41,8 @@ class StudentConfig:
     tank: TankConfig = field(default_factory=TankConfig)  # passivates u_f,s (P1 ref [28])
     start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table
     teleop: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_t,s, D_t,s of P1 (8)
-    # (8) tracks the teacher's x-y position predicted over the link's delay with its velocity
+    # (8) tracks the teacher's x-y position and velocity predicted over the link's delay
+    # (PeerLink.predicted, second order)
     # (at most this long): over a delayed link the SR would otherwise learn the skill a delay
     # late, and its phase slipped further back each time the lead passed to it (Ω read 0.3%
     # low per 50 ms of delay)

@@ -279,8 +279,15 @@ class StudentStation(StationClock):
         f_d = link.held(teacher, "f_h")  # the operator's force on the TR, f_d,s
         # the teacher's velocity and force through the passivity controllers (TDPA); the
         # admittance controller's drift is carried in the position reference
+        # the teacher's position and velocity in the table's plane predicted over the link's
+        # delay (its normal is held only over the first-order hold: the contact's loop stays
+        # as it is)
+        x_d = link.held_position(teacher)
+        xd_d = np.array(link.held(teacher, "xd"))
+        x_p, xd_p = link.predicted(teacher, cfg.motion_prediction_s)
+        x_d[:2], xd_d[:2] = x_p[:2], xd_p[:2]
         drift, xd_d, damping = self.tdpa.step(
-            link.held(teacher, "xd"),
+            xd_d,
             f_d,
             self.f_ext,
             xd,
@@ -289,10 +296,6 @@ class StudentStation(StationClock):
             teacher.e_in_f,
             dt,
         )
-        # the teacher's position in the table's plane predicted over the link's delay (its
-        # normal is held only over the first-order hold: the contact's loop stays as it is)
-        x_d = link.held_position(teacher)
-        x_d[:2] = link.held_position(teacher, cfg.motion_prediction_s)[:2]
         u_t = teleop_force(x_d + drift, xd_d, f_d, x, xd, cfg.teleop)
         u_t = u_t + damping / max(1.0 - self.eta, 1e-3)  # (1 − η) u_t then carries −α ẋ_s
         # η is held while the coupling ramps in, and for a moment after this station coasted

@@ -29,7 +29,10 @@ console = Console(stderr=True)
 
 SessionOpt = Annotated[str, typer.Option(help="Session name: namespaces the Zenoh keys.")]
 ConfigOpt = Annotated[
-    Path | None, typer.Option(help="TOML file with [student], [teacher], [loop], [zenoh] tables.")
+    Path | None,
+    typer.Option(
+        help="TOML file with \\[student], \\[teacher], \\[loop], \\[zenoh], \\[dashboard] tables."
+    ),
 ]
 ConnectOpt = Annotated[
     list[str] | None, typer.Option(help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447.")

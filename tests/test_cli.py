@@ -22,6 +22,14 @@ def test_help_everywhere(command):
     assert "Usage" in result.output
 
 
+@pytest.mark.parametrize("command", ["student", "teacher", "demo", "experiment"])
+def test_config_help_names_the_tables_it_reads(command):
+    # rich reads "[student]" as markup and drops it unless escaped
+    result = runner.invoke(app, [command, "--help"])
+    text = " ".join(result.output.replace("│", " ").split())
+    assert "[student], [teacher], [loop], [zenoh], [dashboard] tables" in text, text
+
+
 def test_bad_scenario_file_names_the_file_and_the_field(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(
