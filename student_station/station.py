@@ -277,8 +277,6 @@ class StudentStation(StationClock):
         robot, link, cfg, dt = self.robot, self.link, self.cfg, self.dt
         x, xd = robot.x, robot.xd
         f_d = link.held(teacher, "f_h")  # the operator's force on the TR, f_d,s
-        # the teacher's velocity and force through the passivity controllers (TDPA); the
-        # admittance controller's drift is carried in the position reference
         # the teacher's position and velocity in the table's plane predicted over the link's
         # delay (its normal is held only over the first-order hold: the contact's loop stays
         # as it is)
@@ -286,6 +284,9 @@ class StudentStation(StationClock):
         xd_d = np.array(link.held(teacher, "xd"))
         x_p, xd_p = link.predicted(teacher, cfg.motion_prediction_s)
         x_d[:2], xd_d[:2] = x_p[:2], xd_p[:2]
+        # the velocity and force through the passivity controllers (TDPA: the prediction is
+        # inside the channel they observe); the admittance controller's drift is carried in
+        # the position reference
         drift, xd_d, damping = self.tdpa.step(
             xd_d,
             f_d,
