@@ -22,11 +22,14 @@ if TYPE_CHECKING:
 
 _log = logging.getLogger("teleteach.link")
 DELAY_EWMA = 0.002  # weight of each accepted message in PeerLink.delay_s (0.5 s at 1 kHz)
-# s, time constant of the low-pass on the peer's differenced acceleration. It band-limits the
-# prediction, whose gain grows as (ωτ)²/2: at 10 ms a 10 Hz contact chatter went round the
-# bilateral loop and grew (S2 at 50 ms: the SR rang at 0.5 m/s); at 50 ms a skill's motion
-# (ω ≤ 2π·1 Hz) keeps 95% of its acceleration and 10 Hz is cut to 30%.
-ACCEL_FILTER_S = 0.05
+# The peer's differenced acceleration goes through two first-order low-passes, each of time
+# constant T = max(ACCEL_FILTER_S, τ/2) for a one-way delay τ. That band-limits the prediction's
+# second-order term, whose gain (ωτ)²/2 grows with frequency: through the filter it never exceeds
+# (τ/T)²/2 = 2 of the motion (a contact's 10 Hz chatter, which went round the bilateral loop
+# and grew: S2's student rang at 0.5 m/s through a 10 ms filter at 50 ms, and the scenario
+# diverged through a 50 ms one at 100 ms), while a skill's motion (ωT ≤ 0.16 at 1 Hz and
+# 50 ms) keeps 95% or more of its acceleration.
+ACCEL_FILTER_S = 0.025
 ACCEL_MAX = 13.0  # m/s², the Panda's Cartesian translational acceleration limit (libfranka)
 
 
@@ -64,7 +67,9 @@ class PeerLink:
         self.gaps = 0  # messages missing from the peer's sequence between accepted ones
         self._foh_max_s = 1e-3 * link.foh_max_ms
         # the peer's acceleration: its velocities differenced over their stamps, low-passed
+        # twice (the first stage in _accel_stage)
         self.accel = np.zeros(3)
+        self._accel_stage = np.zeros(3)
 
     def poll(self) -> str | None:
         """Take every pending message; returns "present" / "lost" when presence changes."""
@@ -92,6 +97,7 @@ class PeerLink:
         elif event == "lost":
             self.receiver.reset_sequence()  # a restarted peer counts its seq from 0 again
             self.accel = np.zeros(3)
+            self._accel_stage = np.zeros(3)
             self.coupled_since = float("inf")
         if event is not None:  # rare: once per change of presence
             _log.info("%s %s at t=%.3f", peer_of(self.role), event, now)
@@ -122,12 +128,16 @@ class PeerLink:
         last = self.last
         if last is None:
             self.accel = np.zeros(3)
+            self._accel_stage = np.zeros(3)
             return
         h = msg.t - last.t
         if h <= 0.0:
             return
         a = (msg.xd - last.xd) / h
-        self.accel = self.accel + (h / (ACCEL_FILTER_S + h)) * (a - self.accel)
+        tau = self.delay_s if self.delay_s is not None else 0.0
+        w = h / (max(ACCEL_FILTER_S, 0.5 * tau) + h)
+        self._accel_stage = self._accel_stage + w * (a - self._accel_stage)
+        self.accel = self.accel + w * (self._accel_stage - self.accel)
         norm = float(np.sqrt(self.accel @ self.accel))
         if norm > ACCEL_MAX:  # an impact or a restarted peer, not a motion to predict
             self.accel = self.accel * (ACCEL_MAX / norm)

@@ -102,3 +102,24 @@ def test_a_message_older_than_the_last_is_carried_forward_to_first_order_only():
     x, xd = peer.link.predicted(old, 0.1)
     np.testing.assert_allclose(x, peer.link.held_position(old, 0.1))
     np.testing.assert_allclose(xd, old.xd)
+
+
+def test_the_second_order_term_stays_within_twice_the_motion_at_every_frequency():
+    # at 100 ms one way the term's gain (ωτ)²/2 is 2 at 0.3 Hz and 79 at 20 Hz; the filter
+    # bounds it (a one-pole 50 ms filter let 2.6 through at 5 Hz, and the scenario diverged)
+    amp = 0.01
+    for hz in (1.0, 2.0, 5.0, 10.0, 20.0):
+        w = 2 * np.pi * hz
+        peer = _Peer("delay=100ms")
+        worst = 0.0
+        for _ in range(2500):
+            t = peer.t
+            peer.step(
+                np.array([amp * np.sin(w * t), 0.0, 0.2]),
+                np.array([amp * w * np.cos(w * t), 0.0, 0.0]),
+            )
+            if t > 1.0:
+                msg = peer.link.last
+                extra = peer.link.predicted(msg, 0.1)[0] - peer.link.held_position(msg, 0.1)
+                worst = max(worst, abs(extra[0]) / amp)
+        assert worst <= 2.0, (hz, worst)
