@@ -18,8 +18,7 @@ class TeacherConfig:
     start_z_m: float = 0.22  # handle height at start; x-y start at the scenario's centre
     pd_plus: Gains = field(default_factory=lambda: Gains(1500.0, 80.0))  # K_t, D_t of P1 (2)
     render_gain: float = 1.0  # scale of the rendered remote contact force
-    # The PD+ pull goes to the SR's position and velocity predicted over the link's delay
-    # (PeerLink.predicted, second order in the table's plane)
+    # The PD+ pull goes to the SR's position predicted over the link's delay with its velocity
     # (at most this long): over a delayed link the handle would otherwise trail the autonomous
     # SR by the delay, and the hand following the same skill would push against it, which the
     # student reads as an intention to teach (P1 (20)).

@@ -124,8 +124,10 @@ class TeacherStation(StationClock):
                 student.e_in,
                 self.dt,
             )
-            x_s, xd_s = link.predicted(student, self.cfg.pull_prediction_s)
-            pull = pull_force(student.eta, x_s, xd_s, x, xd, self.cfg.pd_plus)
+            # first order: with the student's (8) also predicting to second order, the round
+            # trip carried twice the lead, and at 100 ms the scenario diverged at a handover
+            x_s = link.held_position(student, self.cfg.pull_prediction_s)
+            pull = pull_force(student.eta, x_s, student.xd, x, xd, self.cfg.pd_plus)
             # a damper on the handle against the delayed contact's negative damping (TDPA on)
             delay = link.delay_s
             self.delay_damping = self.tdpa.delay_damping(None if delay is None else 2.0 * delay)
