@@ -41,11 +41,10 @@ class StudentConfig:
     tank: TankConfig = field(default_factory=TankConfig)  # passivates u_f,s (P1 ref [28])
     start_xyz: tuple[float, float, float] = (0.45, 0.0, 0.22)  # tool start, 2 cm above the table
     teleop: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_t,s, D_t,s of P1 (8)
-    # (8) tracks the teacher's x-y position and velocity predicted over the link's delay
-    # (PeerLink.predicted, second order)
-    # (at most this long): over a delayed link the SR would otherwise learn the skill a delay
-    # late, and its phase slipped further back each time the lead passed to it (Ω read 0.3%
-    # low per 50 ms of delay)
+    # (8) tracks the teacher's x-y position and velocity predicted over the link's delay to
+    # second order (PeerLink.predicted), at most this long: over a delayed link the SR would
+    # otherwise learn the skill a delay late, and its phase slipped further back each time the
+    # lead passed to it (Ω read 0.3% low per 50 ms of delay)
     motion_prediction_s: float = 0.1
     # in teleoperation the SR is shaped like the teacher's handle (same apparent mass), so the
     # operator's force f_d of (8) accelerates an identical robot; keep it equal to the teacher's
