@@ -49,6 +49,7 @@ class PeerLink:
         limits: MessageLimits,
         clock: Callable[[], float],
         impairment: Impairment | None = None,
+        predicts: bool = False,
     ) -> None:
         self.role = role
         self.impairment = impairment  # netem on the incoming direction, on this station's clock
@@ -66,8 +67,9 @@ class PeerLink:
         self.delay_s: float | None = None  # recent one-way delay (stamp to acceptance), EWMA
         self.gaps = 0  # messages missing from the peer's sequence between accepted ones
         self._foh_max_s = 1e-3 * link.foh_max_ms
-        # the peer's acceleration: its velocities differenced over their stamps, low-passed
-        # twice (the first stage in _accel_stage)
+        # the peer's acceleration for predicted(), tracked only if this link ``predicts``: its
+        # velocities differenced over their stamps, low-passed twice (first stage _accel_stage)
+        self.predicts = predicts
         self.accel = np.zeros(3)
         self._accel_stage = np.zeros(3)
 
@@ -84,7 +86,8 @@ class PeerLink:
             if msg is not None:
                 if self.last is not None and msg.seq > self.last.seq + 1:
                     self.gaps += msg.seq - self.last.seq - 1
-                self._track_accel(msg)
+                if self.predicts:
+                    self._track_accel(msg)
                 self.previous, self.last = self.last, msg
                 self.monitor.on_valid(now)
                 d = now - msg.t
@@ -127,8 +130,6 @@ class PeerLink:
     def _track_accel(self, msg: Message) -> None:
         last = self.last
         if last is None:
-            self.accel = np.zeros(3)
-            self._accel_stage = np.zeros(3)
             return
         h = msg.t - last.t
         if h <= 0.0:
@@ -149,6 +150,8 @@ class PeerLink:
         its differenced acceleration is noise). To first order only, a periodic motion at ω
         comes out (ωτ)²/2 too large, and the delayed velocity in a PD acts as an extra
         stiffness D τ ω²: 2-3% of a line's amplitude at 50 ms, which the student learns."""
+        if not self.predicts:
+            raise RuntimeError("PeerLink.predicted needs a link made with predicts=True")
         tau = min(max(self.clock() - msg.t, 0.0), max_s)
         x, xd = msg.x + tau * msg.xd, np.array(msg.xd, dtype=float)
         if msg is self.last:

@@ -81,7 +81,9 @@ class StudentStation(StationClock):
         self.k = 0  # ticks and coasted steps so far
         self.clock_origin = 0.0  # see clock()
         self.timer = SectionTimer(SECTIONS)
-        self.link = PeerLink(self.role, transport, cfg.link, cfg.limits, self.clock, impairment)
+        self.link = PeerLink(
+            self.role, transport, cfg.link, cfg.limits, self.clock, impairment, predicts=True
+        )
         if reference is None:
             if cfg.learn or skill is not None:
                 reference = LearnerReference(cfg.learner, self.dt, skill)

@@ -32,6 +32,7 @@ class _Peer:
             MessageLimits(),
             lambda: self.t,
             impairment,
+            predicts=True,
         )
         self.seq = 0
 
