@@ -174,10 +174,12 @@ class StudentStation(StationClock):
         teacher = link.last if link.present else TEACHER_IDLE
         x, xd = robot.x, robot.xd
         # every tick, so its filter stays current (over the ticks coasted through, if any)
-        self._shaping = self.shaper.step(robot.dyn, xd, (1 + self._coasted) * self.dt)
+        span = (1 + self._coasted) * self.dt
         self._coasted = 0
-        # nothing is demonstrated while the teacher is away: learning is frozen (η = 1 for it)
-        ref = self.reference.step(x, xd, self.f_ext, self.eta if link.present else 1.0, self.dt)
+        self._shaping = self.shaper.step(robot.dyn, xd, span)
+        # nothing is demonstrated while the teacher is away: learning is frozen (η = 1 for it);
+        # the reference spans the ticks coasted through too, so the learner keeps real time
+        ref = self.reference.step(x, xd, self.f_ext, self.eta if link.present else 1.0, span)
         if not all(np.isfinite(v).all() for v in ref):  # never let it reach the controller
             self.bad_references += 1
             ref = self._hold_reference()

@@ -173,3 +173,47 @@ def test_omega_settle_reports_a_frequency_still_moving_after_a_switch():
     assert settle[n1 - 3000 : n1].max() < 0.01  # the circle: settled
     assert settle[n1 : n1 + 6000].max() > 0.05  # the switch: Ω moves by more than 5%
     assert settle[-5000:].max() < 0.01  # the figure-eight: settled again
+
+
+def run_with_stalls(learner, x, f, rng):
+    """Feed the samples with stalls of 20-80 ms every 0.2-0.6 s, as a station coasting through
+    VM stalls does: the sample after a stall comes with the whole span as its ``dt``. Returns
+    Ω and x_ref at the samples seen (NaN where missed) and the fraction missed."""
+    n = len(x)
+    Omega, x_ref = np.full(n, np.nan), np.full((n, 3), np.nan)
+    i, missed, stall_at = 0, 0, int(rng.uniform(200, 600))
+    while i < n:
+        span = 1
+        if i >= stall_at:
+            gap = min(int(rng.uniform(20, 80)), n - 1 - i)
+            i, missed, span = i + gap, missed + gap, gap + 1
+            stall_at = i + int(rng.uniform(200, 600))
+        o = learner.step(x[i], f[i], 0.0, span * DT)
+        Omega[i], x_ref[i] = o.Omega, o.x_ref
+        i += 1
+    return Omega, x_ref, missed / n
+
+
+@pytest.mark.parametrize("shape,omega", [("circle", 2.4), ("line", 3.1)])
+def test_missed_samples_keep_the_learner_on_the_demonstration_clock(shape, omega):
+    """A tenth of the samples missed in stalls: without the gaps filled in, Ω came out 12-14%
+    high (the learner's clock ran slow by what it missed) and the reference lost its phase."""
+    t, x, f = demonstration(shape, omega, 12 * 2 * math.pi / omega, np.random.default_rng(7))
+    learner = SkillLearner(LearnerConfig(), DT)
+    Omega, x_ref, missed = run_with_stalls(learner, x, f, np.random.default_rng(1))
+    assert missed > 0.08
+    seen = ~np.isnan(Omega)
+    held = Omega[np.maximum.accumulate(np.where(seen, np.arange(len(t)), 0))]  # Ω over stalls
+    assert held[-1] == pytest.approx(omega, rel=0.005)
+    assert settle_periods(held, omega) <= 5.0
+    # the reference at the same instants as the truth: no time shift allowed (phase kept)
+    full = run(SkillLearner(LearnerConfig(), DT), x, f)
+    n2 = int(round(2 * 2 * math.pi / omega / DT))
+    x_true, _ = clean(shape, omega, t[-n2:])
+    last = seen[-n2:]
+
+    def same_time(ref):
+        d = x_true[last, :2] - ref[-n2:][last, :2]
+        return np.sqrt(np.mean(np.sum(d * d, axis=1))) / amplitude(shape)
+
+    assert same_time(x_ref) < same_time(full["x_ref"]) + 0.005

@@ -245,3 +245,28 @@ def test_eta_is_held_for_a_moment_after_the_station_coasts_through_a_stall(paper
     assert pair.student.eta == eta  # held ...
     pair.run(0.2)
     assert pair.student.eta != eta  # ... then the law runs again
+
+
+def test_the_student_learns_the_right_frequency_while_coasting_through_stalls(paper):
+    """The student coasts through a 60 ms stall every 0.6 s (9% of its ticks, as a loaded VM
+    does) while the teacher runs on: the learner still finds S1's Ω. It used to learn the
+    ticks it ran, not the time that passed: Ω 11% high, and the circle drawn that much faster."""
+    pair = Pair(only_s1(paper), StudentConfig(eta=0.0, learn=True))
+    teacher, student, bus = pair.teacher, pair.student, pair.bus
+    missed = 0
+    while teacher.k < 12_000:
+        teacher.tick()
+        if teacher.k % 600 == 0:  # the student sleeps through the next 60 ticks
+            student.coast(60)
+            missed += 60
+            for _ in range(59):
+                bus.flush()
+                teacher.tick()
+        else:
+            student.tick()
+        bus.flush()
+    assert missed > 0.08 * student.k
+    assert student.link.present  # a 60 ms stall is not a lost peer
+    tr = student.trace.arrays()
+    late = tr["t"] > 9.0
+    assert np.abs(tr["omega"][late] / 2.4 - 1.0).max() < 0.03

@@ -26,6 +26,7 @@ N_MOTION = 3
 N_FORCE = 3
 GROUP = np.array([0] * N_MOTION + [1] * N_FORCE)  # 0: motion, 1: force
 TWO_PI = 2.0 * math.pi
+MAX_FILL_S = 1.0  # longest gap in the samples filled in (a stall, not a suspended process)
 
 
 class LearnerOutput(NamedTuple):
@@ -60,6 +61,7 @@ class SkillLearner:
         self.delay_s = cfg.filter.delay_s + 0.5 * (cfg.learn_every - 1) * dt
         self._acc = np.zeros(N_MOTION + N_FORCE)
         self._acc_n = 0
+        self._last_p = None  # the last sample (x, f), to fill a gap from
         self.Omega = cfg.afo.omega0_rad_s
         # Ω at each learning step over the longest half period (at the frequency floor)
         n_ring = int(math.ceil(math.pi / (cfg.afo.omega_min_rad_s * self.dt_learn))) + 1
@@ -143,9 +145,31 @@ class SkillLearner:
     def step(self, x: np.ndarray, f: np.ndarray, eta: float, dt: float) -> LearnerOutput:
         """Learn from the measured position ``x`` and contact force ``f`` (3,) at autonomy
         ``eta``; return the reference for this tick. Learning runs on the mean of every
-        ``learn_every`` samples; the reference is produced every tick."""
+        ``learn_every`` samples; the reference is produced every tick.
+
+        A ``dt`` of n > 1 sample periods says the n − 1 samples before this one were missed
+        (the station coasted through a stall): they are filled in on the straight line from
+        the last sample, so the oscillators and the phase keep the demonstration's time. A
+        skipped sample otherwise shortens the learner's clock: a station that misses 4% of
+        its ticks learns an Ω 4% high. A gap over ``MAX_FILL_S`` is not filled: the learner
+        goes on as though it had not happened."""
+        n = int(round(dt / self.dt))
+        if n > 1:
+            if self._last_p is not None and n * self.dt <= MAX_FILL_S:
+                p0 = self._last_p
+                p1 = np.concatenate((x, f))
+                for i in range(1, n):
+                    p = p0 + (i / n) * (p1 - p0)
+                    self._sample(p[:N_MOTION], p[N_MOTION:], eta)
+                    self._play(self.dt)
+            dt = self.dt
+        self._sample(x, f, eta)
+        return self._play(dt)
+
+    def _sample(self, x: np.ndarray, f: np.ndarray, eta: float) -> None:
         if self.x_ref is None:
             self.x_ref = np.array(x, dtype=float)
+        self._last_p = np.concatenate((x, f))
         self._acc[:N_MOTION] += x
         self._acc[N_MOTION:] += f
         self._acc_n += 1
@@ -154,7 +178,6 @@ class SkillLearner:
             self._acc[:] = 0.0
             self._acc_n = 0
             self._learn(p, eta, self.dt_learn)
-        return self._play(dt)
 
     def _learn(self, p: np.ndarray, eta: float, dt: float) -> None:
         cfg = self.cfg.dmp
