@@ -6,33 +6,20 @@ from __future__ import annotations
 
 import pytest
 
-from netem.spec import parse_profile
-from student_station.config import StudentConfig
-from teacher_station.config import TeacherConfig
-from teleteach.experiment import run_one_inproc, with_tdpa
+from tests.paper_runs import IMPAIRED
 
 pytestmark = pytest.mark.slow
 
-SPEC = "delay=50ms,jitter=10ms,loss=5%,burst=3"
 
-
-def test_all_five_skills_are_learned_over_a_bad_link_with_tdpa(tmp_path, paper):
-    profile = parse_profile(SPEC)
-    results = run_one_inproc(
-        paper,
-        with_tdpa(TeacherConfig(), True),
-        with_tdpa(StudentConfig(), True),
-        0,
-        tmp_path,
-        profile=profile,
-    )
+def test_all_five_skills_are_learned_over_a_bad_link_with_tdpa(paper_runs):
+    _, results = paper_runs["impaired"]  # run_one_inproc with TDPA on at both ends, IMPAIRED
     rows = [
         f"{s['name']}: learned {s['learned']}, cycles {s['cycles_to_learn']}, "
         f"Ω {s['omega_learned']}, motion {s['motion_rmse_m']}, force {s['force_rmse_n']}"
         for s in results["skills"]
     ]
     print("\n" + "\n".join(rows))
-    assert results["tdpa"] is True and results["netem"]["label"] == SPEC
+    assert results["tdpa"] is True and results["netem"]["label"] == IMPAIRED
     for s in results["skills"]:
         assert s["learned"], s
     net = results["network"]

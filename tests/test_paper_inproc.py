@@ -17,7 +17,6 @@ from student_station.config import StudentConfig
 from student_station.skill_file import load_skill
 from teacher_station.config import TeacherConfig
 from teacher_station.operator import OperatorConfig
-from teleteach.experiment import run_one_inproc
 from teleteach.runtime import run_inproc
 
 pytestmark = pytest.mark.slow
@@ -26,10 +25,8 @@ P1_CYCLES = {"S1": 6, "S2": 6, "S3": 3, "S4": 6, "S5": 6}  # P1 §4.2, Fig. 4
 
 
 @pytest.fixture(scope="module")
-def paper_run(tmp_path_factory, paper):
-    out = tmp_path_factory.mktemp("paper")
-    results = run_one_inproc(paper, TeacherConfig(), StudentConfig(), 0, out)
-    return out, results
+def paper_run(paper_runs):
+    return paper_runs["lan"]  # run_one_inproc(paper, TeacherConfig(), StudentConfig(), 0, out)
 
 
 def test_results_json_has_every_spec_field(paper_run):
