@@ -37,7 +37,13 @@ class AutonomySource(Protocol):
     terms: tuple  # (η, I_h, I_s) of the last step, for the trace
 
     def step(
-        self, f_d: np.ndarray, ref: Reference, x: np.ndarray, f_ext: np.ndarray, dt: float
+        self,
+        f_d: np.ndarray,
+        ref: Reference,
+        x: np.ndarray,
+        f_ext: np.ndarray,
+        dt: float,
+        stalled: bool = False,
     ) -> float: ...
 
 
@@ -63,5 +69,5 @@ class FixedAutonomy:
         self.eta = float(eta)
         self.terms = (self.eta, 0.0, 0.0)  # (η, I_h, I_s) as the autonomy law reports them
 
-    def step(self, f_d, ref, x, f_ext, dt) -> float:
+    def step(self, f_d, ref, x, f_ext, dt, stalled=False) -> float:
         return self.eta
