@@ -26,7 +26,8 @@ N_MOTION = 3
 N_FORCE = 3
 GROUP = np.array([0] * N_MOTION + [1] * N_FORCE)  # 0: motion, 1: force
 TWO_PI = 2.0 * math.pi
-MAX_FILL_S = 1.0  # longest gap in the samples filled in (a stall, not a suspended process)
+MAX_FILL_S = 0.25  # longest gap filled in: past the VM stalls seen (<= 0.1 s), and past the
+# peer timeout (0.1 s) a longer one has frozen learning anyway
 
 
 class LearnerOutput(NamedTuple):
@@ -61,7 +62,7 @@ class SkillLearner:
         self.delay_s = cfg.filter.delay_s + 0.5 * (cfg.learn_every - 1) * dt
         self._acc = np.zeros(N_MOTION + N_FORCE)
         self._acc_n = 0
-        self._last_p = None  # the last sample (x, f), to fill a gap from
+        self._last_p = np.zeros(N_MOTION + N_FORCE)  # the last sample (x, f), to fill a gap from
         self.Omega = cfg.afo.omega0_rad_s
         # Ω at each learning step over the longest half period (at the frequency floor)
         n_ring = int(math.ceil(math.pi / (cfg.afo.omega_min_rad_s * self.dt_learn))) + 1
@@ -155,8 +156,8 @@ class SkillLearner:
         goes on as though it had not happened."""
         n = int(round(dt / self.dt))
         if n > 1:
-            if self._last_p is not None and n * self.dt <= MAX_FILL_S:
-                p0 = self._last_p
+            if self.x_ref is not None and n * self.dt <= MAX_FILL_S:
+                p0 = self._last_p.copy()
                 p1 = np.concatenate((x, f))
                 for i in range(1, n):
                     p = p0 + (i / n) * (p1 - p0)
@@ -169,9 +170,10 @@ class SkillLearner:
     def _sample(self, x: np.ndarray, f: np.ndarray, eta: float) -> None:
         if self.x_ref is None:
             self.x_ref = np.array(x, dtype=float)
-        self._last_p = np.concatenate((x, f))
-        self._acc[:N_MOTION] += x
-        self._acc[N_MOTION:] += f
+        p = self._last_p
+        p[:N_MOTION] = x
+        p[N_MOTION:] = f
+        self._acc += p
         self._acc_n += 1
         if self._acc_n == self.every:
             p = self._acc / self.every
