@@ -100,20 +100,23 @@ class AutonomyLaw:
 
     def step(self, f_d, ref, x, f_ext, dt, stalled: bool = False) -> float:
         """One step of (18). ``stalled``: the station has just coasted through a stall, so
-        its tracking errors are the stall's, not the skill's: I_s keeps its value from before
-        the stall while I_h, the operator's force measured at the teacher, moves η as ever
+        its tracking errors are the stall's, not the skill's, and say nothing of confidence.
+        I_s is then the larger of its last value from before and 1: η cannot rise (whatever
+        the errors, and however long the stalls go on), falls by the pre-stall errors if they
+        were large, and I_h, the operator's force measured at the teacher, lowers it as ever
         (an operator stepping in is never ignored, however often the station stalls)."""
         cfg = self.cfg
         I_h = intention(f_d, cfg)
         if stalled:
-            I_s = self._I_s
+            I_s = max(self._I_s, 1.0)
         else:
             I_s = unconfidence(
                 self.eta, ref.e_m, ref.x_ref - x, ref.f_ref - f_ext, cfg, ref.omega_settle
             )
         if not (np.isfinite(I_h) and np.isfinite(I_s)):  # never let a bad input move η
             return self.eta
-        self._I_s = I_s
+        if not stalled:
+            self._I_s = I_s
         self.eta = step_eta(self.eta, I_h, I_s, dt, cfg)
         self.terms = AutonomyTerms(self.eta, I_h, I_s)
         return self.eta

@@ -49,7 +49,7 @@ SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 RECOVERY_S = 0.05  # after a stall or stale data, ticks count as disturbed for this long
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
-AUTONOMY_HOLD_S = 0.2  # η's confidence term is held this long after a stall
+AUTONOMY_HOLD_S = 0.2  # η may not rise for this long after a stall (its errors are the stall's)
 ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned (SPEC §6) and is saved
 # η must fall below this (the human has taken the lead back: a new demonstration) before the
 # next save; a dip that bounces back to 1 (seen at 0.5-0.7 when the operator's first push of a
@@ -304,10 +304,10 @@ class StudentStation(StationClock):
         u_t = teleop_force(x_d + drift, xd_d, f_d, x, xd, cfg.teleop)
         u_t = u_t + damping / max(1.0 - self.eta, 1e-3)  # (1 − η) u_t then carries −α ẋ_s
         # η is held while the coupling ramps in. For a moment after this station coasted
-        # through a stall the law runs on the confidence it had before: the errors the stall
-        # left say nothing of it (a 90 ms VM stall in hands-off took η from 1 to 0.71 over
-        # Zenoh), while the operator's force still moves η (holding η whole, a student that
-        # stalled every 50 ms under load ignored an operator pushing 60 N for 2.4 s)
+        # through a stall η may not rise: the errors the stall left say nothing of confidence
+        # (a 90 ms VM stall in hands-off took η from 1 to 0.71 over Zenoh), while the
+        # operator's force still lowers it (holding η whole, a student that stalled every
+        # 50 ms under load ignored an operator pushing 60 N for 2.4 s)
         if w >= 1.0:
             stalled = self.clock() - self._stalled_at <= AUTONOMY_HOLD_S
             self.eta = self.autonomy.step(f_d, ref, x, self.f_ext, dt, stalled)

@@ -4,7 +4,7 @@ and the two in-process runs of the whole paper scenario, side by side."""
 from __future__ import annotations
 
 import multiprocessing as mp
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, wait
 
 import numpy as np
 import pytest
@@ -31,14 +31,21 @@ def paper() -> Scenario:
 
 
 @pytest.fixture(scope="session")
-def paper_runs(tmp_path_factory) -> dict:
-    """``{"lan": (out, results), "impaired": (out, results)}``: the two 225 s runs, each about
-    2.7 min, in two worker processes at once (nothing else runs meanwhile: the suite waits)."""
+def paper_runs(tmp_path_factory):
+    """``paper_runs(name) -> (out, results)`` for ``"lan"`` and ``"impaired"``: the two 225 s
+    runs, each about 2.7 min, started in two worker processes at once when first asked for.
+    Asking for one waits for both to end (so neither runs on behind the real-time tests),
+    then gives that one's results: one run failing fails only its own tests."""
     outs = {name: tmp_path_factory.mktemp(f"paper-{name}") for name in ("lan", "impaired")}
     ctx = mp.get_context("spawn")  # a clean interpreter per worker (no forked MuJoCo state)
     with ProcessPoolExecutor(2, mp_context=ctx) as pool:
         futures = {name: pool.submit(paper_run, name, out) for name, out in outs.items()}
-        return {name: (outs[name], f.result()) for name, f in futures.items()}
+
+        def get(name: str) -> tuple:
+            wait(futures.values())
+            return outs[name], futures[name].result()
+
+        yield get
 
 
 @pytest.fixture

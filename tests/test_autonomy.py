@@ -114,19 +114,25 @@ def test_a_frequency_still_settling_keeps_the_human_in_the_lead():
     assert unconfidence(0.0, ZERO, ZERO, ZERO, CFG, 0.1 * CFG.lambda_omega) < 0.05
 
 
-def test_after_a_stall_the_confidence_is_held_but_the_operator_still_takes_the_lead():
-    """``stalled``: the tracking errors a stall leaves do not move η, the operator's force does."""
+def test_a_stalled_step_never_raises_eta_but_the_operator_still_takes_the_lead():
+    """``stalled``: the tracking errors a stall leaves do not move η, and no error at all does
+    not raise it either (confidence is not judged through a stall); the operator's force
+    lowers it as ever."""
     ref = Reference(np.zeros(3), ZERO, ZERO, np.zeros(3), 2.0, ZERO)
-    lag = np.array([0.1, 0.0, 0.0])  # the stall left the SR 10 cm behind its reference
-    law = AutonomyLaw(AutonomyConfig(eta0=1.0))
-    law.step(ZERO, ref, np.zeros(3), np.zeros(3), DT)  # confident, hands off
-    for _ in range(200):
-        law.step(ZERO, ref, lag, np.zeros(3), DT, stalled=True)
-    assert law.eta == 1.0 and law.terms.I_s == 0.0
-    for _ in range(200):  # the same error, not a stall's: the law hands the lead back
+    small = np.array([0.03, 0.0, 0.0])  # a tracking error the law tolerates: I_s = 1/16
+    lag = np.array([0.1, 0.0, 0.0])  # the SR 10 cm behind its reference, as a stall leaves it
+    law = AutonomyLaw(AutonomyConfig(eta0=0.5))
+    law.step(ZERO, ref, small, np.zeros(3), DT)
+    eta = law.eta
+    assert eta > 0.5 and 0.0 < law.terms.I_s < 1.0  # rising on a small error
+    for x in (lag, np.zeros(3)):
+        for _ in range(200):
+            law.step(ZERO, ref, x, np.zeros(3), DT, stalled=True)
+        assert law.eta == eta and law.terms.I_s == 1.0
+    for _ in range(200):  # the same lag, not a stall's: the law hands the lead back
         law.step(ZERO, ref, lag, np.zeros(3), DT)
-    assert law.eta < 0.9
+    assert law.eta < eta - 0.05
     pushed = AutonomyLaw(AutonomyConfig(eta0=1.0))
     for _ in range(500):  # the operator pushes 50 N through a station stalling all along
-        pushed.step(np.array([50.0, 0.0, 0.0]), ref, lag, np.zeros(3), DT, stalled=True)
+        pushed.step(np.array([50.0, 0.0, 0.0]), ref, np.zeros(3), np.zeros(3), DT, stalled=True)
     assert pushed.eta < 0.1

@@ -10,6 +10,7 @@ import pytest
 from common.metrics import shifted_rmse
 from student_station.learner import LearnerConfig, SkillLearner, SkillPlayer
 from student_station.learner.config import RLSConfig
+from student_station.learner.learner import MAX_FILL_S
 from tests.synthetic import amplitude, clean, demonstration, force_range
 
 DT = 0.001
@@ -217,3 +218,16 @@ def test_missed_samples_keep_the_learner_on_the_demonstration_clock(shape, omega
         return np.sqrt(np.mean(np.sum(d * d, axis=1))) / amplitude(shape)
 
     assert same_time(x_ref) < same_time(full["x_ref"]) + 0.005
+
+
+def test_a_gap_before_the_first_sample_or_over_the_fill_limit_is_not_filled():
+    """Only a gap with a sample before it and no longer than MAX_FILL_S is filled in: the
+    phase then moves over the whole span, otherwise over one period (η = 1: nothing learned,
+    Ω fixed, so the phase moves by exactly Ω dt)."""
+    learner = SkillLearner(LearnerConfig(), DT)
+    x, f = np.array([0.45, 0.0, 0.2]), np.array([0.0, 0.0, -10.0])
+    Omega = learner.Omega
+    for span, moved in ((5 * DT, DT), (0.1, 0.1), (2 * MAX_FILL_S, DT), (2.5 * DT, 2.5 * DT)):
+        s0 = learner.s
+        learner.step(x, f, 1.0, span)
+        assert learner.s - s0 == pytest.approx(Omega * moved, rel=1e-9), span

@@ -12,7 +12,7 @@ pytestmark = pytest.mark.slow
 
 
 def test_all_five_skills_are_learned_over_a_bad_link_with_tdpa(paper_runs):
-    _, results = paper_runs["impaired"]  # run_one_inproc with TDPA on at both ends, IMPAIRED
+    _, results = paper_runs("impaired")  # run_one_inproc, TDPA on at both ends, IMPAIRED
     rows = [
         f"{s['name']}: learned {s['learned']}, cycles {s['cycles_to_learn']}, "
         f"Ω {s['omega_learned']}, motion {s['motion_rmse_m']}, force {s['force_rmse_n']}"

@@ -26,7 +26,7 @@ P1_CYCLES = {"S1": 6, "S2": 6, "S3": 3, "S4": 6, "S5": 6}  # P1 §4.2, Fig. 4
 
 @pytest.fixture(scope="module")
 def paper_run(paper_runs):
-    return paper_runs["lan"]  # run_one_inproc(paper, TeacherConfig(), StudentConfig(), 0, out)
+    return paper_runs("lan")  # run_one_inproc(paper, TeacherConfig(), StudentConfig(), 0, out)
 
 
 def test_results_json_has_every_spec_field(paper_run):

@@ -232,20 +232,20 @@ def test_the_student_learns_the_teleoperated_skill_online(paper):
     assert run.student.report()["bad_references"] == 0
 
 
-def test_after_a_stall_eta_runs_on_the_confidence_it_had_before(paper):
-    """A VM stall leaves tracking errors that are not the skill's: for a moment the law keeps
-    I_s from before the stall (I_h, the operator's force, stays live)."""
+def test_for_a_moment_after_a_stall_eta_does_not_rise(paper):
+    """A VM stall leaves tracking errors that are not the skill's: for 0.2 s the law does not
+    judge confidence from them (I_s counts as at least 1), then it does again."""
     cfg = StudentConfig(learn=False, autonomy=AutonomyConfig(eta0=0.5))
     pair = Pair(only_s1(paper), cfg)
     pair.run(0.52)  # coupled after the 0.5 s ramp: the law moves η
-    I_s = pair.student.autonomy.terms.I_s
-    assert pair.student.eta != 0.5
+    eta = pair.student.eta
+    assert eta != 0.5 and pair.student.autonomy.terms.I_s < 1.0
     pair.student.coast(90)  # the world runs on under the last torque, as in a 90 ms stall
     pair.teacher.coast(90)
     pair.run(0.1)
-    assert pair.student.autonomy.terms.I_s == I_s  # held ...
+    assert pair.student.eta <= eta and pair.student.autonomy.terms.I_s >= 1.0  # held ...
     pair.run(0.2)
-    assert pair.student.autonomy.terms.I_s != I_s  # ... then the errors count again
+    assert pair.student.autonomy.terms.I_s < 1.0  # ... then the errors count again
 
 
 def eta_under_stalls(paper, stall_every: int | None, ticks: int = 3000):
@@ -269,15 +269,18 @@ def eta_under_stalls(paper, stall_every: int | None, ticks: int = 3000):
 
 def test_the_operator_takes_the_lead_from_a_student_stalling_all_the_time(paper):
     """Coasting 10 ms in every 60 ms, the student is always within a stall's hold; the
-    operator pushing the handle must get the lead as without the stalls. Holding η whole after
-    each stall, it stayed at 1 for good (seen over Zenoh under load: an operator pushing 60 N
-    ignored for 2.4 s, then a 460 N contact when η let go)."""
+    operator pushing the handle must get the lead at least as readily as without the stalls.
+    Holding η whole after each stall, it stayed at 1 for good (seen over Zenoh under load: an
+    operator pushing 60 N ignored for 2.4 s, then a 460 N contact when η let go)."""
     calm, stalled = eta_under_stalls(paper, None), eta_under_stalls(paper, 60)
     assert np.linalg.norm(calm["f_h"], axis=1).max() > 25.0  # the operator pushes past λ1
     assert calm["eta"].min() < 0.8
     late = stalled["t"] > 1.0
     eta_calm = np.interp(stalled["t"][late], calm["t"], calm["eta"])
-    assert np.abs(stalled["eta"][late] - eta_calm).max() < 0.05
+    assert (stalled["eta"][late] <= eta_calm + 0.05).all()  # the lead as readily as calm
+    assert stalled["eta"][late].min() < 0.8
+    # and η, never judged confident through the stalls, never rises
+    assert (np.diff(stalled["eta"]) <= 0.0).all()
 
 
 def test_the_student_learns_the_right_frequency_while_coasting_through_stalls(paper):

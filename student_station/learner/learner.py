@@ -26,8 +26,10 @@ N_MOTION = 3
 N_FORCE = 3
 GROUP = np.array([0] * N_MOTION + [1] * N_FORCE)  # 0: motion, 1: force
 TWO_PI = 2.0 * math.pi
-MAX_FILL_S = 0.25  # longest gap filled in: past the VM stalls seen (<= 0.1 s), and past the
-# peer timeout (0.1 s) a longer one has frozen learning anyway
+# Longest gap filled in: past the VM stalls seen (up to 0.1 s; past the 0.1 s peer timeout
+# learning is frozen anyway), and its fill (about 50 µs a sample) stays within the real-time
+# loop's 10 ms catch-up
+MAX_FILL_S = 0.15
 
 
 class LearnerOutput(NamedTuple):
@@ -152,20 +154,23 @@ class SkillLearner:
         (the station coasted through a stall): they are filled in on the straight line from
         the last sample, so the oscillators and the phase keep the demonstration's time. A
         skipped sample otherwise shortens the learner's clock: a station that misses 4% of
-        its ticks learns an Ω 4% high. A gap over ``MAX_FILL_S`` is not filled: the learner
-        goes on as though it had not happened."""
+        its ticks learns an Ω 4% high. A gap over ``MAX_FILL_S``, or one before the first
+        sample, is not filled: the learner goes on as though it had not happened."""
         n = int(round(dt / self.dt))
         if n > 1:
-            if self.x_ref is not None and n * self.dt <= MAX_FILL_S:
+            if self.x_ref is not None and dt <= MAX_FILL_S:
                 p0 = self._last_p.copy()
                 p1 = np.concatenate((x, f))
                 for i in range(1, n):
                     p = p0 + (i / n) * (p1 - p0)
                     self._sample(p[:N_MOTION], p[N_MOTION:], eta)
-                    self._play(self.dt)
-            dt = self.dt
+                    self._advance(self.dt)
+                dt -= (n - 1) * self.dt  # one period (or what a span of no whole number leaves)
+            else:
+                dt = self.dt
         self._sample(x, f, eta)
-        return self._play(dt)
+        self._advance(dt)
+        return self._output()
 
     def _sample(self, x: np.ndarray, f: np.ndarray, eta: float) -> None:
         if self.x_ref is None:
@@ -205,7 +210,7 @@ class SkillLearner:
         self._update_lambda(target, fit, gate)
         self.rls.update(psi_d, target, self.lambda_fg, gate)
 
-    def _play(self, dt: float) -> LearnerOutput:
+    def _advance(self, dt: float) -> None:
         """ṡ = Ω; the DMP (9) and the force profile at the current phase."""
         cfg = self.cfg.dmp
         Omega = self.Omega
@@ -216,6 +221,9 @@ class SkillLearner:
         self.xd_ref = self.xd_ref + dt * self.xdd_ref
         self.x_ref = self.x_ref + dt * self.xd_ref
         self.f_ref = gamma[N_MOTION:]
+
+    def _output(self) -> LearnerOutput:
+        Omega = self.Omega
         return LearnerOutput(
             self.x_ref,
             self.xd_ref,
