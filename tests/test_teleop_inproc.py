@@ -68,6 +68,25 @@ class Pair:
             on_tick,
         )
 
+    def run_with_student_stalls(self, ticks: int, every: int | None, length: int) -> int:
+        """Lockstep until the teacher has run ``ticks`` ticks; every ``every`` of them (None:
+        never) the student coasts ``length`` ticks while the teacher runs on. Returns the
+        student's ticks coasted through."""
+        teacher, student, bus = self.teacher, self.student, self.bus
+        missed = 0
+        while teacher.k < ticks:
+            teacher.tick()
+            if every is not None and teacher.k % every == 0:
+                student.coast(length)
+                missed += length
+                for _ in range(length - 1):
+                    bus.flush()
+                    teacher.tick()
+            else:
+                student.tick()
+            bus.flush()
+        return missed
+
 
 @pytest.fixture(scope="module")
 def s1_run(paper):
@@ -253,18 +272,8 @@ def eta_under_stalls(paper, stall_every: int | None, ticks: int = 3000):
     S1, the student coasting 10 ms in every ``stall_every`` ticks (None: never)."""
     cfg = StudentConfig(learn=False, autonomy=AutonomyConfig(eta0=1.0))
     pair = Pair(only_s1(paper), cfg)
-    teacher, student, bus = pair.teacher, pair.student, pair.bus
-    while teacher.k < ticks:
-        teacher.tick()
-        if stall_every is not None and teacher.k % stall_every == 0:
-            student.coast(10)
-            for _ in range(9):
-                bus.flush()
-                teacher.tick()
-        else:
-            student.tick()
-        bus.flush()
-    return student.trace.arrays()
+    pair.run_with_student_stalls(ticks, stall_every, 10)
+    return pair.student.trace.arrays()
 
 
 def test_the_operator_takes_the_lead_from_a_student_stalling_all_the_time(paper):
@@ -288,19 +297,8 @@ def test_the_student_learns_the_right_frequency_while_coasting_through_stalls(pa
     does) while the teacher runs on: the learner still finds S1's Ω. It used to learn the
     ticks it ran, not the time that passed: Ω 11% high, and the circle drawn that much faster."""
     pair = Pair(only_s1(paper), StudentConfig(eta=0.0, learn=True))
-    teacher, student, bus = pair.teacher, pair.student, pair.bus
-    missed = 0
-    while teacher.k < 12_000:
-        teacher.tick()
-        if teacher.k % 600 == 0:  # the student sleeps through the next 60 ticks
-            student.coast(60)
-            missed += 60
-            for _ in range(59):
-                bus.flush()
-                teacher.tick()
-        else:
-            student.tick()
-        bus.flush()
+    student = pair.student
+    missed = pair.run_with_student_stalls(12_000, 600, 60)
     assert missed > 0.08 * student.k
     assert student.link.present  # a 60 ms stall is not a lost peer
     tr = student.trace.arrays()
