@@ -1,7 +1,8 @@
 """Pinocchio dynamics of the Panda: kinematics, Jacobians, inertia, task-space terms (P1 (1), (3)).
 
 The only module that imports Pinocchio. :class:`PandaDynamics` keeps the model apart from its
-scratch data and fills preallocated arrays once per tick in :meth:`PandaDynamics.update`.
+scratch data and fills preallocated arrays once per tick in :meth:`PandaDynamics.update`: two
+Pinocchio calls (all terms, the tool frame) and one compiled kernel for the task-space terms.
 """
 
 from __future__ import annotations
@@ -9,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from common.jit import kernel
+from common.linalg import spd_inverse
 from common.panda import (
     ARM_JOINTS,
     FINGER_JOINTS,
@@ -20,9 +23,52 @@ from common.panda import (
 )
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-# numpy's inverse kernel without its per-call checks (1.5 µs instead of 5 µs on 6×6); the
-# matrices inverted here are task inertias, symmetric positive definite away from singularities.
-_inv = np.linalg._umath_linalg.inv
+
+
+@kernel(
+    "void(f8[:, :], f8[:, :], f8[:], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1],"
+    " f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1])"
+)
+def task_terms(
+    M_upper, J, dq, Minv, xd, Lambda6, Lambda_inv, Lambda, Jbar_T, M, L7, JMinv, L6inv, L6, L3
+):
+    """M⁻¹ from the upper triangle of M (Pinocchio fills no more); ẋ = J_v q̇; Λ₆ =
+    (J M⁻¹ Jᵀ)⁻¹, its translational mobility block Λ⁻¹ = J_v M⁻¹ J_vᵀ and Λ = (Λ⁻¹)⁻¹ (P1 §3.1);
+    J̄ᵀ = Λ₆ J M⁻¹ for the null-space projector. ``M`` … ``L6`` are scratch."""
+    for i in range(7):
+        for j in range(i, 7):
+            M[i, j] = M_upper[i, j]
+            M[j, i] = M_upper[i, j]
+    spd_inverse(M, Minv, L7)
+    for i in range(3):
+        s = 0.0
+        for j in range(7):
+            s += J[i, j] * dq[j]
+        xd[i] = s
+    for i in range(6):
+        for j in range(7):
+            s = 0.0
+            for k in range(7):
+                s += J[i, k] * Minv[k, j]
+            JMinv[i, j] = s
+    for i in range(6):
+        for j in range(i, 6):
+            s = 0.0
+            for k in range(7):
+                s += JMinv[i, k] * J[j, k]
+            L6inv[i, j] = s
+            L6inv[j, i] = s
+    spd_inverse(L6inv, Lambda6, L6)
+    for i in range(3):
+        for j in range(3):
+            Lambda_inv[i, j] = L6inv[i, j]
+    spd_inverse(Lambda_inv, Lambda, L3)
+    for i in range(6):
+        for j in range(7):
+            s = 0.0
+            for k in range(6):
+                s += Lambda6[i, k] * JMinv[k, j]
+            Jbar_T[i, j] = s
 
 
 def build_pinocchio_model(cfg: PandaConfig) -> pin.Model:
@@ -79,30 +125,46 @@ class PandaDynamics:
         self.Jbar_T = np.zeros((6, 7))
         self.dJdq = np.zeros(6)
         self._lower = np.tril_indices(7, -1)
+        # views into Pinocchio's data (its buffers never move): read without a call each tick
+        pin.computeAllTerms(self.model, self.data, self.q, self.dq)
+        pin.updateFramePlacement(self.model, self.data, self.frame_id)
+        pose = self.data.oMf[self.frame_id]
+        self._translation, self._rotation = pose.translation, pose.rotation
+        self._M, self._nle, self._g = self.data.M, self.data.nle, self.data.g
+        self._scratch = (
+            np.zeros((7, 7)),
+            np.zeros((7, 7)),
+            np.zeros((6, 7)),
+            np.zeros((6, 6)),
+            np.zeros((6, 6)),
+            np.zeros((3, 3)),
+        )
 
     def update(self, q: np.ndarray, dq: np.ndarray) -> PandaDynamics:
         """Recompute every term at (q, dq). Returns self for chaining."""
-        model, data = self.model, self.data
+        model, data, fid = self.model, self.data, self.frame_id
         self.q[:] = q
         self.dq[:] = dq
         pin.computeAllTerms(model, data, self.q, self.dq)  # FK (a = 0), J, M, nle, g
-        pin.updateFramePlacement(model, data, self.frame_id)
-        pose = data.oMf[self.frame_id]
-        self.x[:] = pose.translation
-        self.R[:] = pose.rotation
-        self.J[:] = pin.getFrameJacobian(model, data, self.frame_id, _LWA)
-        self.dJdq[:] = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _LWA).vector
-        self.xd[:] = self.J[:3] @ self.dq
-        self.Minv[:] = pin.computeMinverse(model, data, self.q)
-        self.Minv[self._lower] = self.Minv.T[self._lower]
-        self.nle[:] = data.nle
-        self.g[:] = data.g
-        JMinv = self.J @ self.Minv
-        Lambda6_inv = JMinv @ self.J.T
-        self.Lambda6[:] = _inv(Lambda6_inv, signature="d->d")
-        self.Lambda_inv[:] = Lambda6_inv[:3, :3]  # translational mobility J_v M⁻¹ J_vᵀ
-        self.Lambda[:] = _inv(self.Lambda_inv, signature="d->d")
-        self.Jbar_T[:] = self.Lambda6 @ JMinv  # transpose of the dynamically consistent inverse
+        pin.updateFramePlacement(model, data, fid)
+        self.x[:] = self._translation  # views into ``data``, refreshed by the calls above
+        self.R[:] = self._rotation
+        self.nle[:] = self._nle
+        self.g[:] = self._g
+        self.J[:] = pin.getFrameJacobian(model, data, fid, _LWA)
+        self.dJdq[:] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        task_terms(
+            self._M,
+            self.J,
+            self.dq,
+            self.Minv,
+            self.xd,
+            self.Lambda6,
+            self.Lambda_inv,
+            self.Lambda,
+            self.Jbar_T,
+            *self._scratch,
+        )
         return self
 
     @property

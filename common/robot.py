@@ -9,9 +9,31 @@ from __future__ import annotations
 import numpy as np
 
 from common.dynamics import PandaDynamics
+from common.jit import kernel
+from common.linalg import spd_solve
 from common.panda import PandaConfig
 from common.sim import PandaSim, SceneConfig
 from common.task_control import R_TOOL_DOWN, PostureConfig, Torque, task_torque
+
+
+@kernel("void(f8[:, ::1], f8[::1], f8[::1], f8[:, ::1], f8[::1], f8[::1], f8[:, ::1])")
+def _contact_force(J, tau_c, out, JJt, b, w, L):
+    """out = −[(J Jᵀ)⁻¹ J τ_c]_{0:3}: the tool's force on its environment from the contact
+    torques (the wrench on the robot whose joint torques they are, reversed)."""
+    for i in range(6):
+        s = 0.0
+        for k in range(7):
+            s += J[i, k] * tau_c[k]
+        b[i] = s
+        for j in range(i, 6):
+            s = 0.0
+            for k in range(7):
+                s += J[i, k] * J[j, k]
+            JJt[i, j] = s
+            JJt[j, i] = s
+    spd_solve(JJt, b, w, L)
+    for i in range(3):
+        out[i] = -w[i]
 
 
 class Robot:
@@ -36,6 +58,8 @@ class Robot:
         self.tau = np.zeros(7)
         self.saturated = False
         self._tool_force = np.zeros(3)
+        self._JJt, self._L6 = np.zeros((6, 6)), np.zeros((6, 6))  # contact_force scratch
+        self._b6, self._w6 = np.zeros(6), np.zeros(6)
         self.sense()
         self.tau[:] = self.dyn.g
 
@@ -59,15 +83,14 @@ class Robot:
     def contact_force(self) -> np.ndarray:
         """Force the tool applies to its environment (N, base frame), estimated from the joint
         torques the contacts produce, as a Panda estimates it: f = −[(J Jᵀ)⁻¹ J τ_c]_{0:3}."""
-        J = self.dyn.J
-        wrench_on_robot = np.linalg.solve(J @ J.T, J @ self.tau_contact)
-        return -wrench_on_robot[:3]
+        out = np.empty(3)
+        _contact_force(self.dyn.J, self.tau_contact, out, self._JJt, self._b6, self._w6, self._L6)
+        return out
 
     def command(self, f_task: np.ndarray, moment: np.ndarray | None = None) -> Torque:
         """Set the joint torque that realises task force ``f_task`` (and a feed-forward
         ``moment`` on top of the orientation hold), applied at the next step."""
-        out = task_torque(self.dyn, f_task, self.q_nominal, self.posture, moment)
-        self.tau[:] = out.tau
+        out = task_torque(self.dyn, f_task, self.q_nominal, self.posture, moment, out=self.tau)
         self.saturated = out.saturated
         return out
 

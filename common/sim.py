@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from common.jit import kernel
 from common.panda import (
     ARM_JOINTS,
     FLANGE,
@@ -26,6 +27,26 @@ from common.panda import (
 )
 
 _TABLE_HALF_M = (0.35, 0.5, 0.02)
+
+
+@kernel("f8(i4[:, :], i4[:], f8[:], f8[:, :], i8, f8[::1])")
+def pad_normal_force(geom, efc_address, efc_force, pos, pad_geom, point):
+    """Total normal force (N) of the contacts of geom ``pad_geom``, and in ``point`` their
+    force-weighted mean position (unchanged when the total is not positive)."""
+    total = 0.0
+    px = py = pz = 0.0
+    for i in range(geom.shape[0]):
+        if geom[i, 0] == pad_geom or geom[i, 1] == pad_geom:
+            f = efc_force[efc_address[i]]
+            total += f
+            px += f * pos[i, 0]
+            py += f * pos[i, 1]
+            pz += f * pos[i, 2]
+    if total > 0.0:
+        point[0] = px / total
+        point[1] = py / total
+        point[2] = pz / total
+    return total
 
 
 @dataclass(frozen=True)
@@ -176,6 +197,11 @@ class PandaSim:
         self._f_friction = np.zeros(3)
         self._pad_geom = self.model.geom("sponge").id
         self._eps2 = scene.friction_v_eps_m_s**2
+        self._point = np.zeros(3)
+        # views into MjData's fixed-size buffers (they never move; the efc_* arrays do)
+        d = self.data
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._qfrc_applied, self._qfrc_constraint = d.qfrc_applied, d.qfrc_constraint
 
     @property
     def dt(self) -> float:
@@ -193,15 +219,15 @@ class PandaSim:
     def read(self, q_out: np.ndarray, dq_out: np.ndarray, tau_contact_out: np.ndarray) -> None:
         """Copy joint positions, velocities and the joint torques the contacts (normal and
         friction) produce into caller buffers."""
-        q_out[:] = self.data.qpos[:7]
-        dq_out[:] = self.data.qvel[:7]
-        tau_contact_out[:] = self.data.qfrc_constraint[:7] + self._qfrc_friction[:7]
+        q_out[:] = self._qpos[:7]
+        dq_out[:] = self._qvel[:7]
+        np.add(self._qfrc_constraint[:7], self._qfrc_friction[:7], out=tau_contact_out)
 
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques (clamped by the motors' ranges) and advance one timestep."""
         self._friction()
-        np.add(self._qfrc_tool, self._qfrc_friction, out=self.data.qfrc_applied)
-        self.data.ctrl[:] = tau
+        np.add(self._qfrc_tool, self._qfrc_friction, out=self._qfrc_applied)
+        self._ctrl[:] = tau
         mujoco.mj_step(self.model, self.data)
 
     def _friction(self) -> None:
@@ -209,32 +235,31 @@ class PandaSim:
         from the normal forces of the last step. (MuJoCo's own friction cone makes a light,
         sprung pad chatter in and out of contact while it slides.)"""
         d = self.data
-        if d.ncon == 0 or self.scene.friction == 0.0:
+        n_total = 0.0
+        if d.ncon > 0 and self.scene.friction != 0.0:
+            con = d.contact
+            n_total = pad_normal_force(
+                con.geom, con.efc_address, d.efc_force, con.pos, self._pad_geom, self._point
+            )
+        if n_total <= 0.0:
             if self._f_friction.any():
                 self._f_friction[:] = 0.0
                 self._qfrc_friction[:] = 0.0
             return
-        con = d.contact
-        mine = (con.geom == self._pad_geom).any(axis=1)
-        normal = d.efc_force[con.efc_address[mine]]
-        n_total = normal.sum()
-        self._qfrc_friction[:] = 0.0
-        if n_total <= 0.0:
-            self._f_friction[:] = 0.0
-            return
         mujoco.mj_objectVelocity(
             self.model, d, mujoco.mjtObj.mjOBJ_BODY, self._pad_body, self._vel6, 0
         )
-        v_t = self._vel6[3:5]
-        scale = -self.scene.friction * n_total / math.sqrt(v_t @ v_t + self._eps2)
-        self._f_friction[:2] = scale * v_t
-        point = normal @ con.pos[mine] / n_total
+        vx, vy = self._vel6[3], self._vel6[4]
+        scale = -self.scene.friction * n_total / math.sqrt(vx * vx + vy * vy + self._eps2)
+        self._f_friction[0] = scale * vx
+        self._f_friction[1] = scale * vy
+        self._qfrc_friction[:] = 0.0
         mujoco.mj_applyFT(
             self.model,
             d,
             self._f_friction,
             self._zero3,
-            point,
+            self._point,
             self._pad_body,
             self._qfrc_friction,
         )

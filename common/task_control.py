@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from common.jit import kernel
 from common.panda import DQ_MAX_RAD_S, TAU_MAX_NM
 
 # Tool pointing straight down (tool z along world -z), the pose of both robots' tools.
@@ -38,6 +39,9 @@ class PostureConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 < self.dq_brake_fraction < 1.0:
             raise ValueError(f"dq_brake_fraction must be in (0, 1), got {self.dq_brake_fraction}")
+        gains = (self.k_rot_nm_rad, self.d_rot_nm_s_rad, self.k_null_nm_rad, self.d_null_nm_s_rad)
+        gains += (self.dq_brake_fraction, self.d_brake_nm_s_rad)
+        object.__setattr__(self, "gains", np.array(gains, dtype=float))
 
 
 @dataclass(frozen=True)
@@ -61,27 +65,25 @@ class Torque(NamedTuple):
     saturated: bool
 
 
-def rotation_error(R: np.ndarray, R_des: np.ndarray) -> np.ndarray:
-    """Axis-angle vector (world frame) rotating ``R`` onto ``R_des``."""
-    E = R_des @ R.T
-    v = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-    s = math.sqrt(v @ v)
-    if s < 1e-12:
-        return v
-    c = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)
-    return v * (math.atan2(s, c) / s)
-
-
 def inertial_wrench(dyn, xdd: np.ndarray) -> np.ndarray:
     """Feed-forward wrench (6,) of a tool acceleration ``xdd`` (3,) with the orientation held:
     Λ₆ ([ẍ; 0] − J̇q̇), i.e. M_c ẍ + C_c ẋ of P1 (6) for this task (the joint-space Coriolis
     and gravity terms are compensated in :func:`task_torque`). The translational inertia with the
     orientation held stiff is the block of Λ₆, not (J_v M⁻¹ J_vᵀ)⁻¹: 11.7 kg against 3.5 kg along
     x at the table, with a −3.5 kg x-z coupling."""
-    a = np.empty(6)
-    a[:3] = xdd
-    a[3:] = 0.0
-    return dyn.Lambda6 @ (a - dyn.dJdq)
+    out = np.empty(6)
+    _inertial_wrench(dyn.Lambda6, dyn.dJdq, np.asarray(xdd, dtype=float), out)
+    return out
+
+
+@kernel("void(f8[:, ::1], f8[::1], f8[:], f8[::1])")
+def _inertial_wrench(Lambda6, dJdq, xdd, out):
+    for i in range(6):
+        s = 0.0
+        for k in range(6):
+            a = (xdd[k] if k < 3 else 0.0) - dJdq[k]
+            s += Lambda6[i, k] * a
+        out[i] = s
 
 
 @dataclass(frozen=True)
@@ -119,11 +121,25 @@ class InertiaShaper:
         """The shaping force for this tick (zeros when off); call once per tick, with the time
         ``elapsed`` since the last call if it was not one period (ticks coasted through)."""
         h = self.dt if elapsed is None else elapsed
-        self.xdd += self._alpha * ((xd - self._xd_prev) / h - self.xdd)
-        self._xd_prev[:] = xd
-        if self.cfg.mass_kg is None:
-            return np.zeros(3)
-        return (dyn.Lambda6[:3, :3] - self.cfg.mass_kg * np.eye(3)) @ self.xdd
+        out = np.zeros(3)
+        m_d = -1.0 if self.cfg.mass_kg is None else self.cfg.mass_kg
+        _shape(dyn.Lambda6, xd, self._xd_prev, self.xdd, self._alpha, h, m_d, out)
+        return out
+
+
+@kernel("void(f8[:, ::1], f8[:], f8[::1], f8[::1], f8, f8, f8, f8[::1])")
+def _shape(Lambda6, xd, xd_prev, xdd, alpha, h, m_d, out):
+    """ẍ low-passed from the differenced velocity; out = (Λ₆[:3, :3] − m_d I) ẍ (m_d < 0: off)."""
+    for i in range(3):
+        xdd[i] += alpha * ((xd[i] - xd_prev[i]) / h - xdd[i])
+        xd_prev[i] = xd[i]
+    if m_d < 0.0:
+        return
+    for i in range(3):
+        s = -m_d * xdd[i]
+        for k in range(3):
+            s += Lambda6[i, k] * xdd[k]
+        out[i] = s
 
 
 def task_torque(
@@ -132,32 +148,108 @@ def task_torque(
     q_nominal: np.ndarray,
     cfg: PostureConfig,
     moment: np.ndarray | None = None,
+    out: np.ndarray | None = None,
 ) -> Torque:
     """Joint torque realising the task force ``f_task`` (3,) at the tool for dynamics ``dyn``,
-    with the orientation held by the rotational impedance (plus a feed-forward ``moment``).
+    with the orientation held by the rotational impedance (plus a feed-forward ``moment``),
+    written into ``out`` (7,) if given.
 
     ``dyn`` is a refreshed :class:`common.dynamics.PandaDynamics` (any object with ``J``,
     ``Jbar_T``, ``R``, ``nle``, ``q``, ``dq``).
     """
-    J, dq = dyn.J, dyn.dq
-    wrench = np.empty(6)
-    wrench[:3] = f_task
-    wrench[3:] = cfg.k_rot_nm_rad * rotation_error(dyn.R, R_TOOL_DOWN) - cfg.d_rot_nm_s_rad * (
-        J[3:] @ dq
+    tau = np.empty(7) if out is None else out
+    saturated = _task_torque(
+        dyn.J,
+        dyn.Jbar_T,
+        dyn.R,
+        dyn.nle,
+        dyn.q,
+        dyn.dq,
+        np.asarray(f_task, dtype=float),
+        _ZERO3 if moment is None else np.asarray(moment, dtype=float),
+        q_nominal,
+        R_TOOL_DOWN,
+        cfg.gains,
+        tau,
     )
-    if moment is not None:
-        wrench[3:] += moment
-    tau_null = cfg.k_null_nm_rad * (q_nominal - dyn.q) - cfg.d_null_nm_s_rad * dq
-    # Dynamically consistent null space of the 6-D tool task: Nᵀ = I − Jᵀ (Λ J M⁻¹).
-    tau = J.T @ (wrench - dyn.Jbar_T @ tau_null) + tau_null + dyn.nle
-    return limit_torque(tau, dq, cfg)
+    return Torque(tau, saturated)
+
+
+_ZERO3 = np.zeros(3)
+
+
+_DQ_MAX = np.array(DQ_MAX_RAD_S, dtype=float)
+_TAU_MAX = np.array(TAU_MAX_NM, dtype=float)
+
+
+@kernel("b1(f8[::1], f8[::1], f8, f8)")
+def _limit(tau, dq, brake_fraction, d_brake):
+    """Brake joints past ``brake_fraction`` of their speed limit, then clamp to the torque
+    limits, in place; whether either changed ``tau``."""
+    changed = False
+    for j in range(7):
+        over = abs(dq[j]) - brake_fraction * _DQ_MAX[j]
+        if over > 0.0:
+            tau[j] -= d_brake * over * (1.0 if dq[j] > 0.0 else -1.0 if dq[j] < 0.0 else 0.0)
+            changed = True
+        if tau[j] > _TAU_MAX[j]:
+            tau[j] = _TAU_MAX[j]
+            changed = True
+        elif tau[j] < -_TAU_MAX[j]:
+            tau[j] = -_TAU_MAX[j]
+            changed = True
+    return changed
+
+
+@kernel(
+    "b1(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[:], f8[:], f8[::1],"
+    " f8[:, ::1], f8[::1], f8[::1])"
+)
+def _task_torque(J, Jbar_T, R, nle, q, dq, f_task, moment, q_nominal, R_des, gains, tau):
+    """τ = Jᵀ (w − J̄ᵀ τ₀) + τ₀ + nle, w = [f_task; K_r e_R − D_r ω + m], τ₀ the posture
+    torque (Nᵀ = I − Jᵀ J̄ᵀ: the dynamically consistent null space), then the limits.
+    ``gains``: k_rot, d_rot, k_null, d_null, brake fraction, d_brake."""
+    k_rot, d_rot, k_null, d_null = gains[0], gains[1], gains[2], gains[3]
+    # orientation error: the axis-angle vector rotating R onto R_des, from E = R_des Rᵀ
+    E = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            E[i, j] = R_des[i, 0] * R[j, 0] + R_des[i, 1] * R[j, 1] + R_des[i, 2] * R[j, 2]
+    vx = 0.5 * (E[2, 1] - E[1, 2])
+    vy = 0.5 * (E[0, 2] - E[2, 0])
+    vz = 0.5 * (E[1, 0] - E[0, 1])
+    sn = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if sn >= 1e-12:
+        f = math.atan2(sn, 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)) / sn
+        vx *= f
+        vy *= f
+        vz *= f
+    w = np.empty(6)
+    w[0], w[1], w[2] = f_task[0], f_task[1], f_task[2]
+    rot = (vx, vy, vz)
+    for i in range(3):
+        om = 0.0
+        for j in range(7):
+            om += J[3 + i, j] * dq[j]
+        w[3 + i] = k_rot * rot[i] - d_rot * om + moment[i]
+    t0 = np.empty(7)
+    for j in range(7):
+        t0[j] = k_null * (q_nominal[j] - q[j]) - d_null * dq[j]
+    for i in range(6):
+        s = 0.0
+        for j in range(7):
+            s += Jbar_T[i, j] * t0[j]
+        w[i] -= s
+    for j in range(7):
+        s = t0[j] + nle[j]
+        for i in range(6):
+            s += J[i, j] * w[i]
+        tau[j] = s
+    return _limit(tau, dq, gains[4], gains[5])
 
 
 def limit_torque(tau: np.ndarray, dq: np.ndarray, cfg: PostureConfig) -> Torque:
     """Brake joints near their velocity limit, then clamp to the torque limits."""
-    over = np.abs(dq) - cfg.dq_brake_fraction * DQ_MAX_RAD_S
-    braking = bool(over.max() > 0.0)
-    if braking:
-        tau = tau - cfg.d_brake_nm_s_rad * np.sign(dq) * np.maximum(over, 0.0)
-    clipped = np.minimum(np.maximum(tau, -TAU_MAX_NM), TAU_MAX_NM)
-    return Torque(clipped, braking or not np.array_equal(clipped, tau))
+    out = np.array(tau, dtype=float)
+    changed = _limit(out, np.asarray(dq, dtype=float), cfg.dq_brake_fraction, cfg.d_brake_nm_s_rad)
+    return Torque(out, changed)

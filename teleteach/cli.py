@@ -11,6 +11,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from common.config import load_config, load_toml
 from common.errors import ConfigError, TeleteachError
@@ -56,7 +57,8 @@ ScenarioOpt = Annotated[
 
 
 def _fail(exc: Exception) -> typer.Exit:
-    console.print(f"[bold red]error:[/] {exc}")
+    # never wrapped (a long path must not split a field name), never read as markup
+    console.print(f"[bold red]error:[/] {escape(str(exc))}", soft_wrap=True)
     return typer.Exit(code=2)
 
 

@@ -70,3 +70,14 @@ def test_bad_recordings_get_a_clear_error(tmp_path, mutate, message):
     result = runner.invoke(app, ["learn", str(path), "--out", str(tmp_path / "s.msgpack")])
     assert result.exit_code == 2
     assert "bad.csv" in result.output and message in result.output
+
+
+def test_an_error_message_is_never_wrapped_whatever_the_path_length(tmp_path):
+    deep = tmp_path / ("a-rather-long-folder-name-" * 6)
+    deep.mkdir()
+    path = deep / "bad.csv"
+    path.write_text("t,x,y,z,fx,fy,fz\n0,1,2,3,four,5,6\n")
+    result = runner.invoke(app, ["learn", str(path), "--out", str(tmp_path / "s.msgpack")])
+    assert result.exit_code == 2
+    line = next(ln for ln in result.output.splitlines() if "error:" in ln)
+    assert str(path) in line and "not a number" in line

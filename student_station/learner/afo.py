@@ -23,8 +23,11 @@ import math
 
 import numpy as np
 
+from common.jit import kernel
 from student_station.learner.config import AFOConfig
-from student_station.learner.window import PeriodMean
+from student_station.learner.window import PeriodMean, period_mean_step
+
+TWO_PI = 2.0 * math.pi
 
 
 class Oscillators:
@@ -52,11 +55,29 @@ class Oscillators:
         # and the rate of the signal phase (the frequency); each lags one tick
         self._means = PeriodMean(4 * n, max_window)
         self._avg = np.zeros(4 * n)
-        self._fund_in = np.zeros(4 * n)
-        self.rate = np.full(n, cfg.omega0_rad_s)  # per-period frequency of each input
+        self.rate = self._avg[3 * n :]  # per-period frequency of each input (a view)
+        self.rate[:] = cfg.omega0_rad_s
         self._n = n
         self.amp2 = np.zeros(n)  # low-passed squared deviation from the offset
-        self.floor = np.asarray(cfg.amplitude_floor)[self.group]
+        self.floor = np.asarray(cfg.amplitude_floor, dtype=float)[self.group]
+        self.p_hat = np.zeros(n)
+        # the scalar parameters of the kernel, in its order
+        self._params = np.array(
+            [
+                cfg.error_full,
+                cfg.unlock_drive,
+                cfg.lock_drive,
+                cfg.nu_range[0],
+                cfg.nu_range[1],
+                cfg.mu_range[0],
+                cfg.mu_range[1],
+                cfg.omega_gain,
+                cfg.omega_min_rad_s,
+                cfg.omega_max_rad_s,
+            ]
+        )
+        self._scratch = np.zeros((3, 4 * n))
+        self._trig = np.zeros((2, n, k_max + 1))
 
     def amplitude(self) -> np.ndarray:
         """Fitted amplitude of the oscillator's harmonic 1: its periodic content."""
@@ -64,59 +85,36 @@ class Oscillators:
 
     def step(self, p: np.ndarray, eta: float, dt: float) -> np.ndarray:
         """Advance by ``dt`` on input ``p`` with learning gated by (1 − η); returns p̂."""
-        cfg, n = self.cfg, self._n
-        avg = self._avg
-        if self._means.count == 0:
-            avg[2 * n : 3 * n] = p
-        if eta < 1.0:  # frozen with the rest at η = 1
-            self.alpha[:, 0] += (1.0 - eta) * (avg[2 * n : 3 * n] - self.alpha[:, 0])
-        kt = self.k[None, :] * self.theta[:, None]
-        cos_kt, sin_kt = np.cos(kt) * self.terms, np.sin(kt) * self.terms
-        p_hat = (self.alpha * cos_kt + self.beta * sin_kt).sum(axis=1)  # (25)
-        e = p - p_hat  # (24)
-        self.err = e
-        dev = p - self.alpha[:, 0]
-        # running scale of the signal (≈ 1.5 periods of memory at the current ω)
-        a_rate = min(self.omega.mean() * dt / (3.0 * math.pi), 1.0)
-        self.amp2 += a_rate * (dev * dev - self.amp2)
-        scale = np.maximum(np.sqrt(2.0 * self.amp2), self.floor)
-        e_n = e / scale
-        sin_t = sin_kt[:, 1]
-        self.drive = np.minimum(2.0 * np.hypot(avg[:n], avg[n : 2 * n]) / cfg.error_full, 1.0)
-        locked = np.where(self.locked, self.drive < cfg.unlock_drive, self.drive < cfg.lock_drive)
-        if eta < 1.0 and not np.array_equal(locked, self.locked):  # frozen at η = 1
-            self.locked = locked
-            self.terms = self._base[None, :] | locked[:, None]
-            self.alpha *= self.terms  # an unlocked oscillator drops its extra harmonics
-            self.beta *= self.terms
-        nu = cfg.nu_range[0] + (cfg.nu_range[1] - cfg.nu_range[0]) * self.drive
-        mu = cfg.mu_range[0] + (cfg.mu_range[1] - cfg.mu_range[0]) * self.drive
-        gate = 1.0 - eta
-        # ν and μ are per radian of the oscillator's own phase (times ω, ω² below), so the
-        # oscillator behaves the same at 1 rad/s as at 4 rad/s, measured in periods
-        w = self.omega
-        coupling = gate * nu * e_n * sin_t
-        dtheta = dt * w * (1.0 - coupling)  # (22)
-        self.theta += dtheta
-        self.theta_u += dtheta
-        self.omega -= dt * cfg.omega_gain * w * w * coupling  # (23)
-        np.clip(self.omega, cfg.omega_min_rad_s, cfg.omega_max_rad_s, out=self.omega)
-        ge = (gate * dt * mu * w * e)[:, None]
-        self.alpha[:, 1:] += ge * cos_kt[:, 1:]  # (26), k >= 1
-        self.beta[:, 1:] += ge * sin_kt[:, 1:]
-        self.theta %= 2.0 * math.pi
-        phi = np.arctan2(self.beta[:, 1], self.alpha[:, 1])
-        dphi = (phi - self.phi_u + math.pi) % (2.0 * math.pi) - math.pi
-        self.phi_u += dphi
-        inp = self._fund_in
-        inp[:n] = e_n * sin_t
-        inp[n : 2 * n] = e_n * cos_kt[:, 1]
-        inp[2 * n : 3 * n] = p
-        inp[3 * n :] = (dtheta - dphi) / dt
-        window = np.maximum(np.rint(2.0 * math.pi / (self.omega * dt)), 1.0).astype(int)
-        self._avg = self._means.step(inp, np.tile(window, 4))
-        self.rate = self._avg[3 * n :]
-        return p_hat
+        means = self._means
+        means.i = afo_step(
+            p,
+            eta,
+            dt,
+            self._params,
+            self.k,
+            self._base,
+            self.locked,
+            self.terms,
+            self.theta,
+            self.theta_u,
+            self.phi_u,
+            self.omega,
+            self.alpha,
+            self.beta,
+            self.err,
+            self.drive,
+            self.amp2,
+            self.floor,
+            self._avg,
+            self.p_hat,
+            means.cum,
+            means.i,
+            means.count,
+            self._scratch,
+            self._trig,
+        )
+        means.count += 1
+        return self.p_hat
 
     def signal_phase(self) -> np.ndarray:
         """Unwrapped phase of each input's fitted fundamental, θ − φ (p ≈ R cos(θ − φ) + …).
@@ -125,3 +123,91 @@ class Oscillators:
         its Fourier coefficients rotate to follow (which the fit error alone cannot see).
         """
         return self.theta_u - self.phi_u
+
+
+@kernel(
+    "i8(f8[::1], f8, f8, f8[::1], f8[::1], b1[::1], b1[::1], b1[:, ::1], f8[::1], f8[::1],"
+    " f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1],"
+    " f8[::1], f8[:, ::1], i8, i8, f8[:, ::1], f8[:, :, ::1])"
+)
+def afo_step(
+    p, eta, dt, params, k, base, locked, terms, theta, theta_u, phi_u, omega, alpha, beta,
+    err, drive, amp2, floor, avg, p_hat, cum, ring_i, count, scratch, trig,
+):  # fmt: skip
+    """One step of P1 (22)-(26) for every oscillator, in place; returns the ring's new index.
+    ``avg`` holds the per-period means of the last step (drive, offset, phase rate) and
+    receives this step's; ``cum``, ``ring_i``, ``count`` are its :class:`PeriodMean`;
+    ``scratch`` (3, 4n) and ``trig`` (2, n, K) are work space."""
+    error_full, unlock_drive, lock_drive = params[0], params[1], params[2]
+    nu0, nu1, mu0, mu1 = params[3], params[4], params[5], params[6]
+    omega_gain, omega_min, omega_max = params[7], params[8], params[9]
+    n, K = alpha.shape
+    inp, window, e_n = scratch[0], scratch[1], scratch[2]
+    cos_kt, sin_kt = trig[0], trig[1]
+    if count == 0:
+        for i in range(n):
+            avg[2 * n + i] = p[i]
+    gate = 1.0 - eta
+    if eta < 1.0:  # the offset: the input's own mean over the last period; frozen at η = 1
+        for i in range(n):
+            alpha[i, 0] += gate * (avg[2 * n + i] - alpha[i, 0])
+    w_mean = 0.0
+    for i in range(n):
+        w_mean += omega[i]
+    # running scale of the signal (≈ 1.5 periods of memory at the current ω)
+    a_rate = min(w_mean / n * dt / (3.0 * math.pi), 1.0)
+    for i in range(n):
+        ph = 0.0
+        for j in range(K):  # the terms in use (the always-fitted harmonic 1 among them)
+            if terms[i, j]:
+                c, s = math.cos(k[j] * theta[i]), math.sin(k[j] * theta[i])
+                ph += alpha[i, j] * c + beta[i, j] * s
+            else:
+                c = s = 0.0
+            cos_kt[i, j], sin_kt[i, j] = c, s
+        p_hat[i] = ph  # (25)
+        err[i] = p[i] - ph  # (24)
+        dev = p[i] - alpha[i, 0]
+        amp2[i] += a_rate * (dev * dev - amp2[i])
+        e_n[i] = err[i] / max(math.sqrt(2.0 * amp2[i]), floor[i])
+    # the drive: the error's part at the oscillator's own frequency, over its last period
+    changed = False
+    for i in range(n):
+        drive[i] = min(2.0 * math.hypot(avg[i], avg[n + i]) / error_full, 1.0)
+        if (drive[i] < unlock_drive if locked[i] else drive[i] < lock_drive) != locked[i]:
+            changed = True
+    if eta < 1.0 and changed:  # frozen at η = 1; an unlocked one drops its extra harmonics
+        for i in range(n):
+            locked[i] = drive[i] < unlock_drive if locked[i] else drive[i] < lock_drive
+            for j in range(K):
+                terms[i, j] = base[j] or locked[i]
+                if not terms[i, j]:
+                    alpha[i, j] = 0.0
+                    beta[i, j] = 0.0
+    for i in range(n):
+        # ν and μ are per radian of the oscillator's own phase (times ω, ω² below), so the
+        # oscillator behaves the same at 1 rad/s as at 4 rad/s, measured in periods
+        nu = nu0 + (nu1 - nu0) * drive[i]
+        mu = mu0 + (mu1 - mu0) * drive[i]
+        w = omega[i]
+        coupling = gate * nu * e_n[i] * sin_kt[i, 1]
+        dtheta = dt * w * (1.0 - coupling)  # (22)
+        theta_u[i] += dtheta
+        w = min(max(w - dt * omega_gain * w * w * coupling, omega_min), omega_max)  # (23)
+        omega[i] = w
+        ge = gate * dt * mu * w * err[i]
+        for j in range(1, K):  # (26), k >= 1
+            alpha[i, j] += ge * cos_kt[i, j]
+            beta[i, j] += ge * sin_kt[i, j]
+        theta[i] = (theta[i] + dtheta) % TWO_PI
+        phi = math.atan2(beta[i, 1], alpha[i, 1])
+        dphi = (phi - phi_u[i] + math.pi) % TWO_PI - math.pi
+        phi_u[i] += dphi
+        inp[i] = e_n[i] * sin_kt[i, 1]
+        inp[n + i] = e_n[i] * cos_kt[i, 1]
+        inp[2 * n + i] = p[i]
+        inp[3 * n + i] = (dtheta - dphi) / dt
+        win = max(np.rint(TWO_PI / (w * dt)), 1.0)
+        for g in range(4):
+            window[g * n + i] = win
+    return period_mean_step(cum, ring_i, count, inp, window, avg)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from common.jit import kernel
 from student_station.learner.config import DMPConfig
 
 
@@ -19,8 +20,33 @@ class PeriodicBasis:
         self.r = cfg.r
 
     def __call__(self, s: float) -> np.ndarray:
-        return np.exp(self.h * (np.cos(s - self.c) - 1.0))
+        psi = np.empty(self.n)
+        basis(s, self.c, self.h, psi)
+        return psi
 
     def forcing(self, W: np.ndarray, psi: np.ndarray) -> np.ndarray:
         """γ = r Σ w_i ψ_i / Σ ψ_i for each row of W (n, N)."""
-        return (self.r / psi.sum()) * (W @ psi)
+        out = np.empty(W.shape[0])
+        forcing(np.ascontiguousarray(W, dtype=float), psi, self.r, out)
+        return out
+
+
+@kernel("void(f8, f8[::1], f8, f8[::1])")
+def basis(s, c, h, psi):
+    """ψ_i(s) of P1 (11) into ``psi``."""
+    for i in range(c.shape[0]):
+        psi[i] = math.exp(h * (math.cos(s - c[i]) - 1.0))
+
+
+@kernel("void(f8[:, ::1], f8[::1], f8, f8[::1])")
+def forcing(W, psi, r, out):
+    """γ = r Σ w_i ψ_i / Σ ψ_i for each row of W, P1 (12), into ``out``."""
+    total = 0.0
+    for i in range(psi.shape[0]):
+        total += psi[i]
+    scale = r / total
+    for d in range(W.shape[0]):
+        acc = 0.0
+        for i in range(psi.shape[0]):
+            acc += W[d, i] * psi[i]
+        out[d] = scale * acc

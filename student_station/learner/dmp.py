@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.jit import kernel
 from student_station.learner.config import DMPConfig
 
 
@@ -19,3 +20,12 @@ def dmp_target(
 ) -> np.ndarray:
     """γ_d that makes (9) reproduce (x, ẋ, ẍ): P1 (16) with ẋ/Ω, which does invert (9)."""
     return xdd / (Omega * Omega) - cfg.alpha_x * (cfg.beta_x * (g - x) - xd / Omega)
+
+
+@kernel("void(f8[::1], f8[::1], f8[::1], f8[:], f8[:], f8, f8, f8, f8)")
+def dmp_step(x, xd, xdd, g, gamma, Omega, alpha_x, beta_x, dt):
+    """One semi-implicit Euler step of P1 (9) in place: ẍ from (x, ẋ), then ẋ, then x."""
+    for i in range(x.shape[0]):
+        xdd[i] = Omega * Omega * (alpha_x * (beta_x * (g[i] - x[i]) - xd[i] / Omega) + gamma[i])
+        xd[i] += dt * xdd[i]
+        x[i] += dt * xd[i]

@@ -14,11 +14,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from common.jit import kernel
 from student_station.learner.afo import Oscillators
-from student_station.learner.basis import PeriodicBasis
+from student_station.learner.basis import PeriodicBasis, basis, forcing
 from student_station.learner.config import LearnerConfig
-from student_station.learner.dmp import dmp_acceleration, dmp_target
-from student_station.learner.rls import LocalRLS
+from student_station.learner.dmp import dmp_step
+from student_station.learner.rls import LocalRLS, rls_update
 from student_station.learner.skill import Skill
 from student_station.learner.svf import StateVariableFilter
 
@@ -83,6 +84,12 @@ class SkillLearner:
         self.rls_err2 = np.ones(2)  # low-passed squared relative RLS error, per group
         self.target_ms = np.full(2, 1e-12)  # low-passed mean square of the RLS targets
         self.lambda_fg = np.ones(2)
+        rls = cfg.rls  # memory in periods: (short, long, error at shortest, fixed or −1)
+        fixed = -1.0 if rls.fixed_k is None else rls.fixed_k
+        self._k_params = np.array([*rls.k_periods, rls.error_large, fixed])
+        n = N_MOTION + N_FORCE
+        self._psi = np.zeros(cfg.dmp.n_basis)
+        self._gamma, self._target, self._fit = np.zeros(n), np.zeros(n), np.zeros(n)
 
     # -- Ω from the oscillators ---------------------------------------------------------------
     def _update_omega(self, gate: float) -> None:
@@ -90,34 +97,16 @@ class SkillLearner:
         # the frequency of each input: the per-period rate of its signal phase (θ − φ), right
         # even where ω is biased or ripples; a whole period also removes the θ, 2θ ripple
         self.omega_bar = afo.rate
-        fitted = afo.amplitude().reshape(2, 3)  # rows: motion, force
-        signal = np.sqrt(2.0 * afo.amp2).reshape(2, 3)
-        floor = afo.floor.reshape(2, 3)
-        thr = np.maximum(floor, cfg.active_ratio * fitted.max(axis=1, keepdims=True))
-        thr_sig = np.maximum(floor, cfg.active_ratio * signal.max(axis=1, keepdims=True))
-        active = ((fitted >= thr) & (signal >= thr_sig)).ravel()
-        self.active = active
-        # P1 (10): the slowest of the motion dimensions that really move (the force ones only
-        # when nothing moves, a skill of pressing in place). The force oscillators read the
-        # contact force, whose per-period rate was measured 1-2% low and noisy in teleoperation
-        # where the motion read the truth: with them in the minimum, the autonomous skill
-        # drifted out of phase with the operator within seconds.
-        candidates = active.copy()
-        if candidates[:N_MOTION].any():
-            candidates[N_MOTION:] = False
-        # ... and of those, the locked ones if any is: an axis that stops at a skill switch
-        # (the x of a line after a circle) stays "active" while its fit decays, its error then
-        # sits at its own frequency (unlocked) and its phase rate sinks to the floor, pinning Ω
-        if (candidates & afo.locked).any():
-            candidates &= afo.locked
-        if candidates.any() and gate > 0.0:
-            rates = np.where(candidates, self.omega_bar, np.inf)
-            lead = int(np.argmin(rates))
-            Omega = max(float(rates[lead]), cfg.omega_min_rad_s)
+        lead = lead_oscillator(
+            afo.alpha, afo.beta, afo.amp2, afo.floor, afo.locked, afo.rate,
+            cfg.active_ratio, N_MOTION, self.active,
+        )  # fmt: skip
+        if lead >= 0 and gate > 0.0:
+            Omega = max(float(afo.rate[lead]), cfg.omega_min_rad_s)
             self.Omega += gate * (Omega - self.Omega)  # frozen with the rest at η = 1
             if lead != self.lead:  # keep s continuous when another oscillator leads
                 self.lead = lead
-                self._lead_offset = afo.signal_phase()[lead] - self.s
+                self._lead_offset = float(afo.theta_u[lead] - afo.phi_u[lead]) - self.s
         # Ω half a period ago: how far Ω moved since says whether it has settled (each rate is
         # already a per-period mean, free of the 2θ ripple)
         if gate > 0.0:
@@ -125,24 +114,7 @@ class SkillLearner:
             self._ring_i = (self._ring_i + 1) % len(ring)
             ring[self._ring_i] = self.Omega
             back = min(int(round(math.pi / (self.Omega * self.dt_learn))), len(ring) - 1)
-            self.Omega_before = ring[self._ring_i - back]
-
-    # -- forgetting factor from the RLS error, P1 (27) ----------------------------------------
-    def _update_lambda(self, target: np.ndarray, fit: np.ndarray, gate: float) -> None:
-        rls = self.cfg.rls
-        rate = min(self.Omega * self.dt_learn / (TWO_PI * rls.error_tau_periods), 1.0) * gate
-        err2 = ((target - fit) ** 2).reshape(2, 3).mean(axis=1)  # per group
-        t2 = (target * target).reshape(2, 3).mean(axis=1)
-        self.target_ms += rate * (t2 - self.target_ms)
-        rel = err2 / np.maximum(self.target_ms, 1e-12)
-        self.rls_err2 += rate * (rel - self.rls_err2)
-        if rls.fixed_k is not None:
-            k = np.full(2, rls.fixed_k)
-        else:
-            k_short, k_long = rls.k_periods
-            level = np.minimum(np.sqrt(self.rls_err2) / rls.error_large, 1.0)
-            k = k_long * (k_short / k_long) ** level  # log-interpolated memory
-        self.lambda_fg = 1.0 - self.Omega * self.dt_learn / (TWO_PI * k)
+            self.Omega_before = float(ring[self._ring_i - back])
 
     # -- one tick --------------------------------------------------------------------------
     def step(self, x: np.ndarray, f: np.ndarray, eta: float, dt: float) -> LearnerOutput:
@@ -175,10 +147,7 @@ class SkillLearner:
     def _sample(self, x: np.ndarray, f: np.ndarray, eta: float) -> None:
         if self.x_ref is None:
             self.x_ref = np.array(x, dtype=float)
-        p = self._last_p
-        p[:N_MOTION] = x
-        p[N_MOTION:] = f
-        self._acc += p
+        accumulate(x, f, self._last_p, self._acc)
         self._acc_n += 1
         if self._acc_n == self.every:
             p = self._acc / self.every
@@ -187,48 +156,51 @@ class SkillLearner:
             self._learn(p, eta, self.dt_learn)
 
     def _learn(self, p: np.ndarray, eta: float, dt: float) -> None:
-        cfg = self.cfg.dmp
+        cfg, rls = self.cfg, self.cfg.rls
         gate = 1.0 - eta
         self.afo.step(p, eta, dt)
-        self._update_omega(max(1.0 - eta / self.cfg.omega_commit_eta, 0.0))
+        self._update_omega(max(1.0 - eta / cfg.omega_commit_eta, 0.0))
         self.svf.step(p, dt)
         Omega = self.Omega
         # a slow lock (about two periods) of s onto the leading oscillator's phase, so that s
         # cannot drift against the demonstration while Ω is still settling
         if self.lead >= 0:
-            err = self.afo.signal_phase()[self.lead] - self._lead_offset - self.s
-            lock = (err + math.pi) % TWO_PI - math.pi
+            afo = self.afo
+            phase = float(afo.theta_u[self.lead] - afo.phi_u[self.lead])
+            lock = (phase - self._lead_offset - self.s + math.pi) % TWO_PI - math.pi
             self.s += Omega / (2.0 * TWO_PI) * lock * gate * dt
-        g = self.afo.alpha[:N_MOTION, 0]  # anchor x_g: the oscillators' offsets
-        # RLS targets at the filtered samples' own (delayed) phase, P1 (16)-(17)
-        xf, vf, af = self.svf.x, self.svf.v, self.svf.a
-        target = np.empty(N_MOTION + N_FORCE)
-        target[:N_MOTION] = dmp_target(xf[:N_MOTION], vf[:N_MOTION], af[:N_MOTION], g, Omega, cfg)
-        target[N_MOTION:] = xf[N_MOTION:]
-        psi_d = self.basis(self.s - Omega * self.delay_s)
-        fit = self.basis.forcing(self.rls.W, psi_d)
-        self._update_lambda(target, fit, gate)
-        self.rls.update(psi_d, target, self.lambda_fg, gate)
+        # the RLS targets at the filtered samples' own (delayed) phase, P1 (16)-(17), and the
+        # forgetting factor from their error, P1 (27)
+        rate = min(Omega * dt / (TWO_PI * rls.error_tau_periods), 1.0) * gate
+        b = self.basis
+        learn_weights(
+            self.svf.x, self.svf.v, self.svf.a, self.afo.alpha[:N_MOTION, 0], Omega,
+            self.s - Omega * self.delay_s, b.c, b.h, b.r, cfg.dmp.alpha_x, cfg.dmp.beta_x,
+            self.rls.W, self.rls.P, self.rls.group, gate, self.rls.p0, rate, self._k_params,
+            dt, self.target_ms, self.rls_err2, self.lambda_fg, self._psi, self._target,
+            self._fit,
+        )  # fmt: skip
 
     def _advance(self, dt: float) -> None:
         """ṡ = Ω; the DMP (9) and the force profile at the current phase."""
-        cfg = self.cfg.dmp
-        Omega = self.Omega
-        self.s += Omega * dt
-        g = self.afo.alpha[:N_MOTION, 0]
-        gamma = self.basis.forcing(self.rls.W, self.basis(self.s))
-        self.xdd_ref = dmp_acceleration(self.x_ref, self.xd_ref, g, gamma[:N_MOTION], Omega, cfg)
-        self.xd_ref = self.xd_ref + dt * self.xdd_ref
-        self.x_ref = self.x_ref + dt * self.xd_ref
-        self.f_ref = gamma[N_MOTION:]
+        self.s += self.Omega * dt
+        b = self.basis
+        basis(self.s, b.c, b.h, self._psi)
+        forcing(self.rls.W, self._psi, b.r, self._gamma)
+        g, dmp = self.afo.alpha[:N_MOTION, 0], self.cfg.dmp
+        dmp_step(
+            self.x_ref, self.xd_ref, self.xdd_ref, g, self._gamma[:N_MOTION], self.Omega,
+            dmp.alpha_x, dmp.beta_x, dt,
+        )  # fmt: skip
+        self.f_ref[:] = self._gamma[N_MOTION:]
 
     def _output(self) -> LearnerOutput:
         Omega = self.Omega
         return LearnerOutput(
-            self.x_ref,
-            self.xd_ref,
-            self.xdd_ref,
-            self.f_ref,
+            self.x_ref.copy(),
+            self.xd_ref.copy(),
+            self.xdd_ref.copy(),
+            self.f_ref.copy(),
             Omega,
             self.omega_bar.copy(),
             self.active.copy(),
@@ -288,3 +260,100 @@ class SkillLearner:
             xd0=self.xd_ref.copy(),
             dmp=self.cfg.dmp,
         )
+
+
+@kernel("void(f8[:], f8[:], f8[::1], f8[::1])")
+def accumulate(x, f, last_p, acc):
+    """The sample (x, f) into ``last_p``, and added to the running sum ``acc``."""
+    n = x.shape[0]
+    for i in range(n):
+        last_p[i] = x[i]
+        last_p[n + i] = f[i]
+    for i in range(last_p.shape[0]):
+        acc[i] += last_p[i]
+
+
+@kernel("i8(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], b1[::1], f8[::1], f8, i8, b1[::1])")
+def lead_oscillator(alpha, beta, amp2, floor, locked, rate, active_ratio, n_motion, active):
+    """The oscillator whose frequency is Ω (P1 (10)), or −1; ``active`` receives the
+    dimensions that really carry periodic content (fitted fundamental and signal both above
+    the floor and ``active_ratio`` of the largest of their group: motion, then force).
+
+    Ω is the slowest of the moving motion dimensions (the force ones only when nothing moves:
+    a skill of pressing in place): the contact force's per-period rate reads 1-2% low and
+    noisy in teleoperation, where the motion reads the truth. Of those, the locked ones if
+    any is: an axis that stops at a skill switch stays "active" while its fit decays, its
+    phase rate sinking to the floor, which would pin Ω there."""
+    n = alpha.shape[0]
+    f_max = np.zeros(2)
+    s_max = np.zeros(2)
+    for i in range(n):
+        g = 0 if i < n_motion else 1
+        f_max[g] = max(f_max[g], math.hypot(alpha[i, 1], beta[i, 1]))
+        s_max[g] = max(s_max[g], math.sqrt(2.0 * amp2[i]))
+    moving = False
+    for i in range(n):
+        g = 0 if i < n_motion else 1
+        fitted = math.hypot(alpha[i, 1], beta[i, 1])
+        signal = math.sqrt(2.0 * amp2[i])
+        thr = max(floor[i], active_ratio * f_max[g])
+        thr_sig = max(floor[i], active_ratio * s_max[g])
+        active[i] = fitted >= thr and signal >= thr_sig
+        if i < n_motion and active[i]:
+            moving = True
+    any_locked = False
+    for i in range(n):
+        if active[i] and (i < n_motion or not moving) and locked[i]:
+            any_locked = True
+    lead = -1
+    best = np.inf
+    for i in range(n):
+        if active[i] and (i < n_motion or not moving) and (locked[i] or not any_locked):
+            if rate[i] < best:
+                best = rate[i]
+                lead = i
+    return lead
+
+
+@kernel(
+    "void(f8[::1], f8[::1], f8[::1], f8[:], f8, f8, f8[::1], f8, f8, f8, f8, f8[:, ::1],"
+    " f8[:, ::1], i8[::1], f8, f8, f8, f8[::1], f8, f8[::1], f8[::1], f8[::1], f8[::1],"
+    " f8[::1], f8[::1])"
+)
+def learn_weights(
+    xf, vf, af, g, Omega, s_d, c, h, r, alpha_x, beta_x, W, P, group, gate, p0, rate, k_params,
+    dt, target_ms, rls_err2, lambda_fg, psi, target, fit,
+):  # fmt: skip
+    """One RLS sample of the motion and force weights at the delayed phase ``s_d``: the
+    targets γ_d (P1 (16) with ẋ/Ω, which does invert (9)) and f_d (17) from the filtered
+    samples, the forgetting factor from the fit error (P1 (27), per group: a memory of k
+    periods, log-interpolated from long at small error to short at large), then (13)-(15)."""
+    n_m = g.shape[0]
+    n = xf.shape[0]
+    W2 = Omega * Omega
+    for i in range(n_m):
+        target[i] = af[i] / W2 - alpha_x * (beta_x * (g[i] - xf[i]) - vf[i] / Omega)
+    for i in range(n_m, n):
+        target[i] = xf[i]
+    basis(s_d, c, h, psi)
+    forcing(W, psi, r, fit)
+    k_short, k_long, error_large, fixed_k = k_params[0], k_params[1], k_params[2], k_params[3]
+    for grp in range(target_ms.shape[0]):
+        err2 = 0.0
+        t2 = 0.0
+        m = 0
+        for i in range(n):
+            if group[i] == grp:
+                err2 += (target[i] - fit[i]) ** 2
+                t2 += target[i] * target[i]
+                m += 1
+        target_ms[grp] += rate * (t2 / m - target_ms[grp])
+        rel = (err2 / m) / max(target_ms[grp], 1e-12)
+        rls_err2[grp] += rate * (rel - rls_err2[grp])
+        if fixed_k > 0.0:
+            k = fixed_k
+        else:
+            level = min(math.sqrt(rls_err2[grp]) / error_large, 1.0)
+            k = k_long * (k_short / k_long) ** level
+        lambda_fg[grp] = 1.0 - Omega * dt / (2.0 * math.pi * k)
+    rls_update(W, P, group, psi, target, lambda_fg, gate, p0)

@@ -9,7 +9,7 @@ import numpy as np
 
 from student_station.learner.basis import PeriodicBasis
 from student_station.learner.config import DMPConfig
-from student_station.learner.dmp import dmp_acceleration
+from student_station.learner.dmp import dmp_step
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,8 +52,8 @@ class SkillPlayer:
         self.basis = PeriodicBasis(skill.dmp)
         self.W = np.vstack((skill.w_motion, skill.w_force))
         self.s = skill.phase
-        self.x = skill.x0.copy()
-        self.xd = skill.xd0.copy()
+        self.x = np.array(skill.x0, dtype=float)
+        self.xd = np.array(skill.xd0, dtype=float)
         self.xdd = np.zeros(3)
 
     def step(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -61,7 +61,15 @@ class SkillPlayer:
         Omega = sk.omega
         self.s = (self.s + Omega * dt) % (2.0 * math.pi)
         gamma = self.basis.forcing(self.W, self.basis(self.s))
-        self.xdd = dmp_acceleration(self.x, self.xd, sk.anchor, gamma[:3], Omega, sk.dmp)
-        self.xd = self.xd + dt * self.xdd
-        self.x = self.x + dt * self.xd
-        return self.x, self.xd, self.xdd, gamma[3:]
+        dmp_step(
+            self.x,
+            self.xd,
+            self.xdd,
+            sk.anchor,
+            gamma[:3],
+            Omega,
+            sk.dmp.alpha_x,
+            sk.dmp.beta_x,
+            dt,
+        )
+        return self.x.copy(), self.xd.copy(), self.xdd.copy(), gamma[3:]

@@ -1,7 +1,7 @@
 """State-variable filter: a second-order low-pass whose states are x_f, ẋ_f and ẍ_f.
 
-Raw double differentiation of a noisy position amplifies noise about a thousandfold (SPEC §12);
-this filter gives smooth derivatives at the price of a group delay of about 2ζ/ω_c at low
+Raw double differentiation of a noisy position amplifies noise about a thousandfold; this
+filter gives smooth derivatives at the price of a group delay of about 2ζ/ω_c at low
 frequency, which the learner compensates.
 """
 
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.jit import kernel
 from student_station.learner.config import FilterConfig
 
 
@@ -26,6 +27,12 @@ class StateVariableFilter:
         if not self.started:
             self.x[:] = u
             self.started = True
-        self.a[:] = self.wc2 * (u - self.x) - self.two_zeta_wc * self.v
-        self.v += dt * self.a
-        self.x += dt * self.v
+        svf_step(u, dt, self.wc2, self.two_zeta_wc, self.x, self.v, self.a)
+
+
+@kernel("void(f8[::1], f8, f8, f8, f8[::1], f8[::1], f8[::1])")
+def svf_step(u, dt, wc2, two_zeta_wc, x, v, a):
+    for i in range(u.shape[0]):
+        a[i] = wc2 * (u[i] - x[i]) - two_zeta_wc * v[i]
+        v[i] += dt * a[i]
+        x[i] += dt * v[i]
