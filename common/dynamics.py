@@ -34,7 +34,7 @@ def task_terms(
 ):
     """M⁻¹ from the upper triangle of M (Pinocchio fills no more); ẋ = J_v q̇; Λ₆ =
     (J M⁻¹ Jᵀ)⁻¹, its translational mobility block Λ⁻¹ = J_v M⁻¹ J_vᵀ and Λ = (Λ⁻¹)⁻¹ (P1 §3.1);
-    J̄ᵀ = Λ₆ J M⁻¹ for the null-space projector. ``M`` … ``L6`` are scratch."""
+    J̄ᵀ = Λ₆ J M⁻¹ for the null-space projector. ``M`` … ``L3`` are scratch."""
     for i in range(7):
         for j in range(i, 7):
             M[i, j] = M_upper[i, j]
@@ -69,6 +69,20 @@ def task_terms(
             for k in range(6):
                 s += Lambda6[i, k] * JMinv[k, j]
             Jbar_T[i, j] = s
+
+
+@kernel(
+    "void(f8[:], f8[:, :], f8[:], f8[:], f8[:, :], f8[:], f8[::1], f8[:, ::1], f8[::1], f8[::1],"
+    " f8[:, ::1], f8[::1])"
+)
+def copy_terms(x_src, R_src, nle_src, g_src, J_src, a_src, x, R, nle, g, J, dJdq):
+    """Pinocchio's results into the station's own arrays, in one call."""
+    x[:] = x_src
+    R[:, :] = R_src
+    nle[:] = nle_src
+    g[:] = g_src
+    J[:, :] = J_src
+    dJdq[:] = a_src
 
 
 def build_pinocchio_model(cfg: PandaConfig) -> pin.Model:
@@ -147,12 +161,20 @@ class PandaDynamics:
         self.dq[:] = dq
         pin.computeAllTerms(model, data, self.q, self.dq)  # FK (a = 0), J, M, nle, g
         pin.updateFramePlacement(model, data, fid)
-        self.x[:] = self._translation  # views into ``data``, refreshed by the calls above
-        self.R[:] = self._rotation
-        self.nle[:] = self._nle
-        self.g[:] = self._g
-        self.J[:] = pin.getFrameJacobian(model, data, fid, _LWA)
-        self.dJdq[:] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        copy_terms(
+            self._translation,  # views into ``data``, refreshed by the calls above
+            self._rotation,
+            self._nle,
+            self._g,
+            pin.getFrameJacobian(model, data, fid, _LWA),
+            pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector,
+            self.x,
+            self.R,
+            self.nle,
+            self.g,
+            self.J,
+            self.dJdq,
+        )
         task_terms(
             self._M,
             self.J,

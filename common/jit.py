@@ -36,10 +36,16 @@ if "NUMBA_CACHE_DIR" not in os.environ:
         os.environ["NUMBA_CACHE_DIR"] = _dir
 
 import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
+from numba import types  # noqa: E402
+
+# Signature names: numba's (f8, i8, b1, f8[::1] a C-contiguous array, f8[:] any layout…) and
+# ``in1``, a 1-D float64 array of any layout that the kernel only reads; it accepts read-only
+# arrays too (a decoded message's vectors are read-only).
+_NAMES = {**types.__dict__, "in1": types.Array(types.float64, 1, "A", readonly=True)}
 
 
 def kernel(signature: str):
-    """Compile the decorated function for ``signature`` (numba's notation, e.g.
-    ``"f8(f8[:], f8[:])"``) in nopython mode, cached; IEEE arithmetic (no fast-math, so NaN
-    checks hold)."""
-    return numba.njit(signature, cache=True, nogil=True, error_model="numpy")
+    """Compile the decorated function for ``signature`` (e.g. ``"f8(in1, f8[::1])"``, see
+    ``_NAMES``) in nopython mode, cached; IEEE arithmetic (no fast-math, so NaN checks hold)."""
+    sig = eval(signature, {}, _NAMES)  # noqa: S307  (the project's own literal strings)
+    return numba.njit(sig, cache=True, nogil=True, error_model="numpy")

@@ -10,12 +10,14 @@ from __future__ import annotations
 import logging
 import math
 import reprlib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import msgpack
 import numpy as np
 
 from common.errors import MessageError
+from common.jit import kernel
 
 SCHEMA_VERSION = 2  # 2: the teacher's e_in_f (TDPA force channel)
 KINDS = ("teacher", "student")
@@ -40,22 +42,16 @@ _repr.maxlevel, _repr.maxlist, _repr.maxdict = 2, 4, 4
 _repr.maxstring = _repr.maxother = _repr.maxlong = 40
 
 
-class _Message:
-    """Equality by value (numpy arrays compared element-wise); messages are not hashable."""
-
-    __slots__ = ()
-
-    def __eq__(self, other: object) -> bool:
-        if type(other) is not type(self):
-            return NotImplemented
-        return all(
-            np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self)
-        )
+def _equal(a: tuple, b: object) -> bool:
+    """Equality by value, numpy arrays compared element-wise."""
+    if type(b) is not type(a):
+        return NotImplemented
+    return all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class TeacherState(_Message):
-    """The teacher station's state. Vectors are float64 arrays of shape (3,), base frame, SI."""
+class TeacherState(NamedTuple):
+    """The teacher station's state. Vectors are float64 arrays of shape (3,), base frame, SI.
+    Immutable; equal by value; not hashable."""
 
     seq: int
     t: float  # sender time, s
@@ -66,10 +62,13 @@ class TeacherState(_Message):
     e_out: float = 0.0  # TDPA: cumulative energy out of the channel at this port, J (>= 0)
     e_in_f: float = 0.0  # TDPA: cumulative energy into the forwarded-force channel, J (>= 0)
 
+    __eq__ = _equal
+    __hash__ = None  # type: ignore[assignment]
 
-@dataclass(frozen=True, slots=True, eq=False)
-class StudentState(_Message):
-    """The student station's state. Vectors are float64 arrays of shape (3,), base frame, SI."""
+
+class StudentState(NamedTuple):
+    """The student station's state. Vectors are float64 arrays of shape (3,), base frame, SI.
+    Immutable; equal by value; not hashable."""
 
     seq: int
     t: float  # sender time, s
@@ -82,6 +81,9 @@ class StudentState(_Message):
     omega: float  # learned base frequency, rad/s (>= 0)
     e_in: float = 0.0  # TDPA, J, as in TeacherState
     e_out: float = 0.0
+
+    __eq__ = _equal
+    __hash__ = None  # type: ignore[assignment]
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,9 @@ class MessageLimits:
     max_future_s: float = 1.0  # t more than this ahead of receiver_now is out_of_range
     # (lo, hi) per bounded field, derived once from the limits above.
     _bounds: dict[str, tuple[float, float]] = field(init=False, repr=False, compare=False)
+    _flat_bounds: dict[str, tuple[np.ndarray, np.ndarray]] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         if type(self.max_bytes) is not int or self.max_bytes <= 0:
@@ -134,6 +139,16 @@ class MessageLimits:
             "e_in_f": e,
         }
         object.__setattr__(self, "_bounds", bounds)
+        # the same as flat (lo, hi) arrays per kind: the vectors' components, then the scalars
+        flat = {}
+        for kind, layout in _LAYOUT.items():
+            names = [n for n, s in layout.items() if s == "vector"]
+            names = [n for n in names for _ in range(3)]
+            names += [n for n, s in layout.items() if s == "scalar"]
+            lo = np.array([bounds.get(n, (-math.inf, math.inf))[0] for n in names])
+            hi = np.array([bounds.get(n, (-math.inf, math.inf))[1] for n in names])
+            flat[kind] = (lo, hi)
+        object.__setattr__(self, "_flat_bounds", flat)
 
 
 Message = TeacherState | StudentState
@@ -166,12 +181,19 @@ _LAYOUT = {
 }
 _CLASS = {"teacher": TeacherState, "student": StudentState}
 _KEYS = {kind: frozenset(layout) | {"v", "k"} for kind, layout in _LAYOUT.items()}
+_VECTORS = {
+    kind: [n for n, s in layout.items() if s == "vector"] for kind, layout in _LAYOUT.items()
+}
+_SCALARS = {
+    kind: [n for n, s in layout.items() if s == "scalar"] for kind, layout in _LAYOUT.items()
+}
+_packer = msgpack.Packer()
 
 
 def encode(msg: Message) -> bytes:
     """The msgpack payload of ``msg``: a map of the field names plus ``v`` and ``k``."""
     if type(msg) is TeacherState:
-        return msgpack.packb(
+        return _packer.pack(
             {
                 "v": SCHEMA_VERSION,
                 "k": "teacher",
@@ -186,7 +208,7 @@ def encode(msg: Message) -> bytes:
             }
         )
     if type(msg) is StudentState:
-        return msgpack.packb(
+        return _packer.pack(
             {
                 "v": SCHEMA_VERSION,
                 "k": "student",
@@ -215,6 +237,9 @@ def decode(payload: bytes, expect: str, limits: MessageLimits) -> Message:
     if layout is None:
         raise ValueError(f"expect must be one of {KINDS}, got {expect!r}")
     data = _unpack(payload, limits.max_bytes)
+    msg = _decode_valid(data, expect, limits)
+    if msg is not None:
+        return msg
     _check_header(data, expect)
     bounds = limits._bounds
     values = {}
@@ -227,6 +252,54 @@ def decode(payload: bytes, expect: str, limits: MessageLimits) -> Message:
         else:
             values[name] = _seq(raw)
     return _CLASS[expect](**values)
+
+
+def _decode_valid(data: dict, expect: str, limits: MessageLimits) -> Message | None:
+    """The message, if ``data`` is a ``expect`` map with every field present and every number a
+    float in range (what the stations send), checked in one pass; None for anything else,
+    which the field-by-field checks then explain."""
+    if data.keys() != _KEYS[expect]:
+        return None
+    v, seq = data["v"], data["seq"]
+    if type(v) is not int or v != SCHEMA_VERSION or data["k"] != expect:
+        return None
+    if type(seq) is not int or not 0 <= seq < _SEQ_END:
+        return None
+    flat = []
+    for name in _VECTORS[expect]:
+        raw = data[name]
+        if type(raw) is not list or len(raw) != 3:
+            return None
+        flat += raw
+    n_vec = len(flat)
+    for name in _SCALARS[expect]:
+        flat.append(data[name])
+    for item in flat:
+        if type(item) is not float:
+            return None
+    values = np.array(flat)
+    lo, hi = limits._flat_bounds[expect]
+    if not _in_bounds(values, lo, hi):
+        return None
+    v = values[:n_vec]
+    v.flags.writeable = False  # a decoded message is shared (Receiver.last)
+    if expect == "teacher":  # t, x, xd, f_h | e_in, e_out, e_in_f
+        return TeacherState(seq, flat[9], v[0:3], v[3:6], v[6:9], flat[10], flat[11], flat[12])
+    # t, x, xd, f_ext, x_ref, f_ref | eta, omega, e_in, e_out
+    return StudentState(
+        seq, flat[15], v[0:3], v[3:6], v[6:9], flat[16], v[9:12], v[12:15], flat[17], flat[18],
+        flat[19],
+    )  # fmt: skip
+
+
+@kernel("b1(f8[::1], f8[::1], f8[::1])")
+def _in_bounds(values, lo, hi):
+    """Every value finite and within [lo, hi]."""
+    for i in range(values.shape[0]):
+        v = values[i]
+        if not (math.isfinite(v) and lo[i] <= v <= hi[i]):
+            return False
+    return True
 
 
 def _unpack(payload: bytes, max_bytes: int) -> dict:

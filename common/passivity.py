@@ -132,18 +132,19 @@ class TeacherPassivity:
         handle's velocity; ``peer_e_in``: the student's cumulative input, as received."""
         port = self.port
         self.alpha = 0.0
-        p_fh = float(f_h @ xd)
+        f, fh, v = f_render.tolist(), f_h.tolist(), xd.tolist()  # three numbers: plain floats
+        p_fh = _dot(fh, v)
         if p_fh > 0.0:
             self.e_in_force += p_fh * dt
-        p_in = -float(f_render @ xd)  # the rendering's power into the channel
+        p_in = -_dot(f, v)  # the rendering's power into the channel
         if p_in < 0.0 and self.cfg.enabled:
             w = -p_in * dt  # energy this tick's rendering would put out
             excess = w - max(port.available(peer_e_in), 0.0)
-            v2 = float(xd @ xd)
+            v2 = _dot(v, v)
             if excess > 0.0 and v2 > 0.0:
                 # f' = f − α ẋ: dissipates α|ẋ|²dt, never more than the tick's own output
                 alpha = min(excess, w) / (dt * v2)
-                f_render = f_render - alpha * xd
+                f_render = np.array([f[i] - alpha * v[i] for i in range(3)])
                 port.dissipated_j += alpha * v2 * dt
                 port.active_ticks += 1
                 p_in += alpha * v2
@@ -197,50 +198,56 @@ class StudentPassivity:
         ``xd``: the robot's velocity; ``weight``: 1 − η, how much (8) drives the robot;
         ``peer_e_in``, ``peer_e_in_force``: the teacher's cumulative inputs, as received."""
         cfg, port, fport = self.cfg, self.port, self.force_port
-        f = weight * f_ext
-        v_d = xd_d
+        # three numbers each: plain floats (numpy costs more per call than this arithmetic)
+        f = [weight * c for c in f_ext.tolist()]
+        v_d0, v = xd_d.tolist(), xd.tolist()
+        v_d = list(v_d0)
         self.alpha = self.beta = 0.0
-        damping = np.zeros(3)
-        v_ret_paid = 0.0  # the part of ẋ_d paid from the force channel
-        if cfg.enabled and np.any(self.drift):
+        damping = [0.0, 0.0, 0.0]
+        v_ret_paid = [0.0, 0.0, 0.0]  # the part of ẋ_d paid from the force channel
+        drift = self.drift.tolist()
+        if cfg.enabled and any(drift):
             # return the drift at 1/drift_return_s; if that drives the robot into its contact,
             # pay for it with the operator's forwarded energy (the force channel's surplus)
-            v_ret = -self.drift / cfg.drift_return_s
-            cost = float(f @ v_ret) * dt
+            v_ret = [-c / cfg.drift_return_s for c in drift]
+            cost = _dot(f, v_ret) * dt
             if cost <= 0.0:
-                v_d = v_d + v_ret
+                v_d = [a + b for a, b in zip(v_d, v_ret, strict=True)]
             elif cost <= fport.available(peer_e_in_force):
-                v_d = v_d + v_ret
+                v_d = [a + b for a, b in zip(v_d, v_ret, strict=True)]
                 fport.e_out += cost
                 v_ret_paid = v_ret
-        v2 = float(xd @ xd)
+        v2 = _dot(v, v)
         # the velocity–force pair: out when the reference drives the robot into its contact
-        p_ref = float(f @ (v_d - v_ret_paid))
+        p_ref = _dot(f, [a - b for a, b in zip(v_d, v_ret_paid, strict=True)])
         if p_ref > 0.0 and cfg.enabled:
             excess = p_ref * dt - max(port.available(peer_e_in), 0.0)
-            f2 = float(f @ f)
+            f2 = _dot(f, f)
             if excess > 0.0 and f2 > 0.0:  # bend the reference: ẋ_d' = ẋ_d − β f_ext
                 self.beta = min(excess / (dt * f2), p_ref / f2)
-                v_d = v_d - self.beta * f
+                v_d = [a - self.beta * b for a, b in zip(v_d, f, strict=True)]
                 port.dissipated_j += self.beta * f2 * dt
                 port.active_ticks += 1
                 p_ref -= self.beta * f2
         port.record(-p_ref, dt, peer_e_in)
         # the forwarded force: out when it pushes the robot along its motion
-        p_force = weight * float(f_d @ xd)
+        p_force = weight * _dot(f_d.tolist(), v)
         if p_force > 0.0 and cfg.enabled:
             excess = p_force * dt - max(fport.available(peer_e_in_force), 0.0)
             if excess > 0.0 and v2 > 0.0:  # damp the robot: f_d' = f_d − α ẋ_s
                 self.alpha = min(excess / (dt * v2), p_force / v2)
-                damping = -self.alpha * xd
+                damping = [-self.alpha * c for c in v]
                 fport.dissipated_j += self.alpha * v2 * dt
                 fport.active_ticks += 1
                 p_force -= self.alpha * v2
         # its input is not counted: the robot pushing back returns nothing the teacher could use
         fport.record(-max(p_force, 0.0), dt, peer_e_in_force)
         if cfg.enabled:
-            self.drift = np.clip(self.drift + (v_d - xd_d) * dt, -cfg.max_drift_m, cfg.max_drift_m)
-        return self.drift, v_d, damping
+            lim = cfg.max_drift_m
+            self.drift = np.array(
+                [min(max(drift[i] + (v_d[i] - v_d0[i]) * dt, -lim), lim) for i in range(3)]
+            )
+        return self.drift, np.array(v_d), np.array(damping)
 
     def state(self) -> dict:
         return {
@@ -249,3 +256,7 @@ class StudentPassivity:
             "min_observed_j": min(self.port.min_observed_j, self.force_port.min_observed_j),
             "dissipated_j": self.port.dissipated_j + self.force_port.dissipated_j,
         }
+
+
+def _dot(a: list[float], b: list[float]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]

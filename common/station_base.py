@@ -70,8 +70,8 @@ class PeerLink:
         # the peer's acceleration for predicted(), tracked only if this link ``predicts``: its
         # velocities differenced over their stamps, low-passed twice (first stage _accel_stage)
         self.predicts = predicts
-        self.accel = np.zeros(3)
-        self._accel_stage = np.zeros(3)
+        self.accel = [0.0, 0.0, 0.0]  # m/s², plain floats (three numbers, read every tick)
+        self._accel_stage = [0.0, 0.0, 0.0]
 
     def poll(self) -> str | None:
         """Take every pending message; returns "present" / "lost" when presence changes."""
@@ -99,8 +99,8 @@ class PeerLink:
             self.coupled_since = now
         elif event == "lost":
             self.receiver.reset_sequence()  # a restarted peer counts its seq from 0 again
-            self.accel = np.zeros(3)
-            self._accel_stage = np.zeros(3)
+            self.accel = [0.0, 0.0, 0.0]
+            self._accel_stage = [0.0, 0.0, 0.0]
             self.coupled_since = float("inf")
         if event is not None:  # rare: once per change of presence
             _log.info("%s %s at t=%.3f", peer_of(self.role), event, now)
@@ -134,14 +134,16 @@ class PeerLink:
         h = msg.t - last.t
         if h <= 0.0:
             return
-        a = (msg.xd - last.xd) / h
         tau = self.delay_s if self.delay_s is not None else 0.0
         w = h / (max(ACCEL_FILTER_S, 0.5 * tau) + h)
-        self._accel_stage = self._accel_stage + w * (a - self._accel_stage)
-        self.accel = self.accel + w * (self._accel_stage - self.accel)
-        norm = float(np.sqrt(self.accel @ self.accel))
+        v1, v0 = msg.xd.tolist(), last.xd.tolist()
+        stage, acc = self._accel_stage, self.accel
+        for i in range(3):  # three numbers: plain floats
+            stage[i] += w * ((v1[i] - v0[i]) / h - stage[i])
+            acc[i] += w * (stage[i] - acc[i])
+        norm = math.sqrt(acc[0] ** 2 + acc[1] ** 2 + acc[2] ** 2)
         if norm > ACCEL_MAX:  # an impact or a restarted peer, not a motion to predict
-            self.accel = self.accel * (ACCEL_MAX / norm)
+            self.accel = [a * (ACCEL_MAX / norm) for a in acc]
 
     def predicted(self, msg: Message, max_s: float) -> tuple[np.ndarray, np.ndarray]:
         """The peer's position and velocity carried forward from its stamp to now, for at most
@@ -153,12 +155,16 @@ class PeerLink:
         if not self.predicts:
             raise RuntimeError("PeerLink.predicted needs a link made with predicts=True")
         tau = min(max(self.clock() - msg.t, 0.0), max_s)
-        x, xd = msg.x + tau * msg.xd, np.array(msg.xd, dtype=float)
-        if msg is self.last:
-            a = self.accel[:2]
-            x[:2] += (0.5 * tau * tau) * a
-            xd[:2] += tau * a
-        return x, xd
+        x, xd = msg.x.tolist(), msg.xd.tolist()
+        a = self.accel if msg is self.last else (0.0, 0.0, 0.0)
+        half = 0.5 * tau * tau
+        x_p = [
+            x[0] + tau * xd[0] + half * a[0],
+            x[1] + tau * xd[1] + half * a[1],
+            x[2] + tau * xd[2],
+        ]
+        xd_p = [xd[0] + tau * a[0], xd[1] + tau * a[1], xd[2]]
+        return np.array(x_p), np.array(xd_p)
 
     def held(self, msg: Message, field: str) -> np.ndarray:
         """Any vector field of the peer's last message carried forward to now at the rate seen
@@ -172,6 +178,8 @@ class PeerLink:
         # carried forward over a 5 ms hold would overshoot five times
         gap = msg.t - prev.t
         age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s, gap)
+        if age == 0.0:
+            return value
         return value + (age / gap) * (value - getattr(prev, field))
 
     def publish(self, make: Callable[[int, float], Message]) -> None:
@@ -223,14 +231,15 @@ class Divergence:
 
     def __init__(self, centre: np.ndarray) -> None:
         self.centre = np.array(centre, dtype=float)
+        self._centre = self.centre.tolist()
         self.max_deviation_m = 0.0
         self.max_force_n = 0.0
         self.finite = True
 
     def check(self, x: np.ndarray, f: np.ndarray) -> None:
-        e = x - self.centre
-        dev = math.sqrt(e @ e)
-        force = math.sqrt(f @ f)
+        (x0, x1, x2), (c0, c1, c2), (f0, f1, f2) = x.tolist(), self._centre, f.tolist()
+        dev = math.sqrt((x0 - c0) ** 2 + (x1 - c1) ** 2 + (x2 - c2) ** 2)
+        force = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
         if not (math.isfinite(dev) and math.isfinite(force)):
             self.finite = False
             return

@@ -58,6 +58,11 @@ class Gains:
             raise ValueError(f"d_n_s_m must be in [0, 2000] N s/m, got {self.d_n_s_m}")
 
 
+def hold_force(x_hold: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains) -> np.ndarray:
+    """A station's safe state: a compliant hold of the pose ``x_hold``, no force feed-forward."""
+    return g.k_n_m * (x_hold - x) - g.d_n_s_m * xd
+
+
 class Torque(NamedTuple):
     """``tau`` (7,) joint torque to apply; ``saturated`` whether any limit clipped it."""
 

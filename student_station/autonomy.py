@@ -8,6 +8,7 @@ the SR does, and falls as soon as the operator pushes (intention to teach) or th
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -53,7 +54,7 @@ class AutonomyTerms(NamedTuple):
 
 def intention(f_d: np.ndarray, cfg: AutonomyConfig) -> float:
     """I_h = (‖f_d,s‖ / λ1)³, P1 (20): f_d,s is the operator's force on the TR."""
-    return float((np.linalg.norm(f_d) / cfg.lambda_1) ** 3)
+    return (_norm(f_d) / cfg.lambda_1) ** 3
 
 
 def unconfidence(
@@ -66,11 +67,16 @@ def unconfidence(
 ) -> float:
     """I_s, P1 (21): oscillator error (weighted by 1 − η), motion and force tracking errors;
     plus ((1 − η) δΩ/λ_Ω)² for a frequency that has not settled (see ``lambda_omega``)."""
-    a = (1.0 - eta) * np.linalg.norm(e_m) / cfg.lambda_2
-    b = np.linalg.norm(x_err) / cfg.lambda_3
-    c = np.linalg.norm(f_err) / cfg.lambda_4
+    a = (1.0 - eta) * _norm(e_m) / cfg.lambda_2
+    b = _norm(x_err) / cfg.lambda_3
+    c = _norm(f_err) / cfg.lambda_4
     d = (1.0 - eta) * omega_settle / cfg.lambda_omega
     return float(a * a + b**4 + c**4 + d * d)
+
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm of a short vector (math.hypot: no numpy call overhead)."""
+    return math.hypot(*np.asarray(v, dtype=float).tolist())
 
 
 def eta_rate(eta: float, I_h: float, I_s: float, cfg: AutonomyConfig) -> float:

@@ -1,38 +1,51 @@
-"""Student robot control laws in task space (P1 (4)-(8)), pure numpy.
+"""Student robot control laws in task space (P1 (4)-(8)), as one compiled kernel per tick.
 
-Each function returns a translational task force (N, base frame) for :mod:`common.robot`.
+:func:`command` returns the translational task force (N, base frame) for :mod:`common.robot`,
+from the teleoperation controller u_t,s (P1 (8)), the impedance part u_m,s of the unified
+force/impedance controller (P1 (6)) and its force part u_f,s (P1 (5), (7): computed by
+:class:`student_station.force_control.ForcePID` and passed through the energy tank).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from common.jit import kernel
 from common.task_control import Gains
 
 
-def teleop_force(
-    x_d: np.ndarray, xd_d: np.ndarray, f_d: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains
-) -> np.ndarray:
-    """u_t,s: track the teacher by position and force, P1 (8). No inertial feed-forward: f_d,
-    the operator's force on an identical (identically shaped) robot, already carries it; adding
-    Λ ẍ_t counted it twice (x-y tracking 0.12 → 2.8 mm)."""
-    return g.k_n_m * (x_d - x) + g.d_n_s_m * (xd_d - xd) + f_d
+def gains_vector(teleop: Gains, impedance: Gains, hold: Gains) -> np.ndarray:
+    """The gains :func:`command` reads: K_t, D_t, K_s, D_s, K_hold, D_hold."""
+    return np.array(
+        [teleop.k_n_m, teleop.d_n_s_m, impedance.k_n_m, impedance.d_n_s_m, hold.k_n_m, hold.d_n_s_m]
+    )
 
 
-def impedance_force(
-    x_ref: np.ndarray, xd_ref: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains
-) -> np.ndarray:
-    """u_m,s of P1 (6) without its feed-forward M_c ẍ_ref + C_c ẋ_ref, which the station adds
-    (:func:`common.task_control.inertial_wrench`, blended with the teacher's); the force part
-    u_f,s of P1 (5), (7) is :class:`student_station.force_control.ForcePID`."""
-    return g.k_n_m * (x_ref - x) + g.d_n_s_m * (xd_ref - xd)
+@kernel(
+    "void(f8, f8, in1, in1, in1, in1, in1, in1, in1, in1, in1, in1, in1, in1, f8[::1], f8[::1])"
+)
+def command(
+    eta, w, x_d, xd_d, f_d, damping, x_ref, xd_ref, x, xd, u_f, ff, shaping, x_hold, gains, u
+):  # fmt: skip
+    """u_s = η u_m + (1 − η) u_t + u_f + η M_c ẍ_ref + (1 − η) u_shape (P1 (4)-(5)) into ``u``:
 
+    - u_t = K_t (x_d − x) + D_t (ẋ_d − ẋ) + f_d, P1 (8): the teacher's position, velocity and
+      the operator's force f_d (no inertial feed-forward: f_d, the operator's force on an
+      identical, identically shaped robot, already carries it), plus the student's TDPA
+      damping ``damping`` scaled so that (1 − η) u_t carries it whole;
+    - u_m = K_s (x_ref − x) + D_s (ẋ_ref − ẋ), P1 (6) without its feed-forward, which is ``ff``
+      (M_c ẍ_ref + C_c ẋ_ref, :func:`common.task_control.inertial_wrench`);
+    - ``u_f``: the force part, already η-weighted and through the tank;
+    - ``shaping``: the inertia shaping of teleoperation (:class:`InertiaShaper`).
 
-def hold_force(x_hold: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains) -> np.ndarray:
-    """Safe state: compliant hold of a pose, no force feed-forward."""
-    return g.k_n_m * (x_hold - x) - g.d_n_s_m * xd
-
-
-def blend(eta: float, u_ufic: np.ndarray, u_t: np.ndarray) -> np.ndarray:
-    """u_s = η u_ufic,s + (1 − η) u_t,s, P1 (4)."""
-    return eta * u_ufic + (1.0 - eta) * u_t
+    While the coupling ramps in (``w`` < 1) the command is blended from the safe hold
+    K_hold (x_hold − x) − D_hold ẋ."""
+    k_t, d_t, k_s, d_s, k_h, d_h = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    carry = 1.0 / max(1.0 - eta, 1e-3)
+    for i in range(3):
+        u_t = k_t * (x_d[i] - x[i]) + d_t * (xd_d[i] - xd[i]) + f_d[i] + damping[i] * carry
+        u_m = k_s * (x_ref[i] - x[i]) + d_s * (xd_ref[i] - xd[i])
+        v = eta * u_m + (1.0 - eta) * u_t + u_f[i] + eta * ff[i] + (1.0 - eta) * shaping[i]
+        if w < 1.0:
+            v += (1.0 - w) * (k_h * (x_hold[i] - x[i]) - d_h * xd[i] - v)
+        u[i] = v

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.jit import kernel
+
 
 @dataclass(frozen=True)
 class ForceControlConfig:
@@ -77,6 +79,7 @@ class ForcePID:
         self.derivative = np.zeros(3)  # low-passed df̃/dt (N/s)
         self._e_prev = np.zeros(3)
         self._started = False
+        self._gains = np.array([cfg.k_p, cfg.k_i, cfg.k_d, cfg.integral_limit_n, self._tau_d])
 
     def reset(self) -> None:
         """Forget the integral and the derivative's history (e.g. on contact loss or a mode
@@ -99,16 +102,34 @@ class ForcePID:
             raise ValueError(f"dt must be > 0 s, got {dt}")
         if not 0.0 <= integrate <= 1.0:
             raise ValueError(f"integrate must be in [0, 1], got {integrate}")
-        cfg = self.cfg
-        e = (np.asarray(f_ref, dtype=float) - np.asarray(f_ext, dtype=float)) * self._mask
-        if cfg.k_i > 0.0:
-            self.integral += (integrate * cfg.k_i * dt) * e
-            np.clip(self.integral, -cfg.integral_limit_n, cfg.integral_limit_n, out=self.integral)
-        if self._started:
-            # first-order low-pass of the finite difference (backward Euler of τ ḋ + d = ė)
-            raw = (e - self._e_prev) / dt
-            self.derivative += (dt / (dt + self._tau_d)) * (raw - self.derivative)
-        self._e_prev[:] = e
+        u = np.empty(3)
+        pid_step(
+            np.asarray(f_ref, dtype=float),
+            np.asarray(f_ext, dtype=float),
+            dt,
+            integrate,
+            self._started,
+            self._mask,
+            self._gains,
+            self.integral,
+            self.derivative,
+            self._e_prev,
+            u,
+        )
         self._started = True
-        u = np.asarray(f_ref, dtype=float) + cfg.k_p * e + self.integral + cfg.k_d * self.derivative
-        return u * self._mask
+        return u
+
+
+@kernel("void(in1, in1, f8, f8, b1, f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])")
+def pid_step(f_ref, f_ext, dt, integrate, started, mask, gains, integral, derivative, e_prev, u):
+    """u = f_ref + k_p f̃ + k_i ∫f̃ dt + k_d df̃/dt on the masked axes, f̃ = f_ref − f_ext
+    (P1 (7)); the integral clamped, df̃/dt low-passed (backward Euler of τ ḋ + d = ė)."""
+    k_p, k_i, k_d, limit, tau_d = gains[0], gains[1], gains[2], gains[3], gains[4]
+    for i in range(3):
+        e = (f_ref[i] - f_ext[i]) * mask[i]
+        if k_i > 0.0:
+            integral[i] = min(max(integral[i] + (integrate * k_i * dt) * e, -limit), limit)
+        if started:
+            derivative[i] += (dt / (dt + tau_d)) * ((e - e_prev[i]) / dt - derivative[i])
+        e_prev[i] = e
+        u[i] = (f_ref[i] + k_p * e + integral[i] + k_d * derivative[i]) * mask[i]

@@ -23,13 +23,13 @@ from common.messages import StudentState, TeacherState
 from common.passivity import StudentPassivity
 from common.robot import Robot
 from common.station_base import Divergence, PeerLink, StationClock, rms
-from common.task_control import InertiaShaper, inertial_wrench
+from common.task_control import InertiaShaper, hold_force, inertial_wrench
 from common.trace import Trace
 from common.transport import Transport
 from netem.model import Impairment
 from student_station.autonomy import AutonomyLaw
 from student_station.config import StudentConfig
-from student_station.controller import blend, hold_force, impedance_force, teleop_force
+from student_station.controller import command, gains_vector
 from student_station.force_control import ForcePID
 from student_station.learner import Skill
 from student_station.learning import LearnerReference
@@ -100,6 +100,7 @@ class StudentStation(StationClock):
                 autonomy = AutonomyLaw(law_cfg)
         self.autonomy = autonomy
         self.force_pid = ForcePID(cfg.force)
+        self._gains = gains_vector(cfg.teleop, cfg.impedance, cfg.hold)
         self.tank = EnergyTank(cfg.tank)
         self.tank_scale = 1.0
         self.tdpa = StudentPassivity(cfg.tdpa)
@@ -281,54 +282,41 @@ class StudentStation(StationClock):
         robot, link, cfg, dt = self.robot, self.link, self.cfg, self.dt
         x, xd = robot.x, robot.xd
         f_d = link.held(teacher, "f_h")  # the operator's force on the TR, f_d,s
-        # the teacher's position and velocity in the table's plane predicted over the link's
-        # delay (its normal is held only over the first-order hold: the contact's loop stays
-        # as it is)
-        x_d = link.held_position(teacher)
-        xd_d = np.array(link.held(teacher, "xd"))
-        x_p, xd_p = link.predicted(teacher, cfg.motion_prediction_s)
-        x_d[:2], xd_d[:2] = x_p[:2], xd_p[:2]
+        # the teacher's position and velocity: in the table's plane predicted over the link's
+        # delay, along its normal over the first-order hold only (the contact's loop stays as
+        # it is)
+        x_d, xd_d = link.predicted(teacher, cfg.motion_prediction_s)
+        x_d[2] = link.held_position(teacher)[2]
+        xd_d[2] = link.held(teacher, "xd")[2]
         # the velocity and force through the passivity controllers (TDPA: the prediction is
         # inside the channel they observe); the admittance controller's drift is carried in
         # the position reference
+        weight = w * (1.0 - self.eta)
         drift, xd_d, damping = self.tdpa.step(
-            xd_d,
-            f_d,
-            self.f_ext,
-            xd,
-            w * (1.0 - self.eta),
-            teacher.e_in,
-            teacher.e_in_f,
-            dt,
+            xd_d, f_d, self.f_ext, xd, weight, teacher.e_in, teacher.e_in_f, dt
         )
-        u_t = teleop_force(x_d + drift, xd_d, f_d, x, xd, cfg.teleop)
-        u_t = u_t + damping / max(1.0 - self.eta, 1e-3)  # (1 − η) u_t then carries −α ẋ_s
-        # η is held while the coupling ramps in. For a moment after this station coasted
-        # through a stall η may not rise: the errors the stall left say nothing of confidence
-        # (a 90 ms VM stall in hands-off took η from 1 to 0.71 over Zenoh), while the
-        # operator's force still lowers it (holding η whole, a student that stalled every
-        # 50 ms under load ignored an operator pushing 60 N for 2.4 s)
+        # η is held while the coupling ramps in, and may not rise for a moment after this
+        # station coasted through a stall (its errors are the stall's); the operator's force
+        # still lowers it
         if w >= 1.0:
             stalled = self.clock() - self._stalled_at <= AUTONOMY_HOLD_S
             self.eta = self.autonomy.step(f_d, ref, x, self.f_ext, dt, stalled)
             self._check_autonomous()
         eta = self.eta
-        u_m = impedance_force(ref.x_ref, ref.xd_ref, x, xd, cfg.impedance)  # P1 (6)
         u_f = self.force_pid.step(ref.f_ref, self.f_ext, dt, integrate=eta * self.tank_scale)
-        v_err = ref.xd_ref - xd
-        dissipated = eta * cfg.impedance.d_n_s_m * float(v_err @ v_err)  # the damper's power
+        v_err = (ref.xd_ref - xd).tolist()
+        dissipated = eta * cfg.impedance.d_n_s_m * (v_err[0] ** 2 + v_err[1] ** 2 + v_err[2] ** 2)
         # P1 (7) through the tank; the mobility Λ⁻¹ = J_v M⁻¹ J_vᵀ prices the tick's own work
         u_f, self.tank_scale = self.tank.step(
             eta * u_f, xd, dissipated, dt, mobility=robot.dyn.Lambda_inv
         )
-        u = blend(eta, u_m, u_t) + u_f  # P1 (4)-(5)
-        # u_m's feed-forward M_c ẍ_ref + C_c ẋ_ref of (6), and u_t's inertia shaping (8)
-        ff = eta * inertial_wrench(robot.dyn, ref.xdd_ref)
-        u = u + ff[:3] + (1.0 - eta) * self._shaping
-        self._moment = ff[3:]
-        if w < 1.0:  # ramping in: blend from the safe hold
-            u = u + (1.0 - w) * (hold_force(self.x_hold, x, xd, cfg.hold) - u)
-            self._moment = w * self._moment
+        ff = inertial_wrench(robot.dyn, ref.xdd_ref)  # M_c ẍ_ref + C_c ẋ_ref of (6)
+        u = np.empty(3)
+        command(
+            eta, w, x_d + drift, xd_d, f_d, damping, ref.x_ref, ref.xd_ref, x, xd, u_f, ff,
+            self._shaping, self.x_hold, self._gains, u,
+        )  # fmt: skip
+        self._moment = (w * eta) * ff[3:]
         return u
 
     def _check_autonomous(self) -> None:

@@ -94,8 +94,8 @@ class EnergyTank:
         self.overdraft_j = 0.0  # settled work beyond the tick's reservation, at e_min (tiny)
         self.limited_ticks = 0  # ticks whose command was scaled below 1
         self.ticks = 0
-        self._u_prev = np.zeros(3)  # the command applied over the last tick
-        self._xd_prev = np.zeros(3)
+        self._u_prev = (0.0, 0.0, 0.0)  # the command applied over the last tick
+        self._xd_prev = (0.0, 0.0, 0.0)
         self._reserved = 0.0  # energy set aside for it at its start
 
     @property
@@ -137,17 +137,22 @@ class EnergyTank:
         if not dissipated_w >= 0.0:
             raise ValueError(f"dissipated_w must be >= 0 W, got {dissipated_w}")
         cfg = self.cfg
-        u_f = np.asarray(u_f, dtype=float)
-        xd = np.asarray(xd, dtype=float)
-        self._settle(xd, dt)
+        # three numbers each: plain floats (numpy costs more per call than this arithmetic)
+        u = np.asarray(u_f, dtype=float).tolist()
+        v = np.asarray(xd, dtype=float).tolist()
+        self._settle(v, dt)
         if self.level_j < cfg.e_max_j:  # σ: recycle the damper's dissipation
             self.level_j += dissipated_w * dt
             self.refilled_j += dissipated_w * dt
             if self.level_j > cfg.e_max_j:
                 self.discarded_j += self.level_j - cfg.e_max_j
                 self.level_j = cfg.e_max_j
-        b = float(u_f @ xd) * dt  # the reservation E(s) = a s² + b s
-        a = 0.0 if mobility is None else 0.5 * float(u_f @ mobility @ u_f) * dt * dt
+        b = (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) * dt  # the reservation E(s) = a s² + b s
+        a = 0.0
+        if mobility is not None:
+            m = np.asarray(mobility, dtype=float).tolist()
+            a = sum(u[i] * m[i][j] * u[j] for i in range(3) for j in range(3))
+            a *= 0.5 * dt * dt
         scale = 1.0
         if not (math.isfinite(a) and math.isfinite(b)):
             # nothing is known of the energy it would inject: hold it back
@@ -165,16 +170,18 @@ class EnergyTank:
         self.ticks += 1
         if scale < 1.0:
             self.limited_ticks += 1
-        out = u_f * scale if scale != 1.0 else u_f.copy()
-        if not np.isfinite(out).all():
-            out = np.zeros(3) if cfg.enabled else out
-        self._u_prev[:] = out if np.isfinite(out).all() else 0.0
-        self._xd_prev[:] = xd if np.isfinite(xd).all() else 0.0
-        return out, scale
+        out = [c * scale for c in u] if scale != 1.0 else u
+        finite = all(map(math.isfinite, out))
+        if not finite and cfg.enabled:
+            out = [0.0, 0.0, 0.0]
+        self._u_prev = tuple(out) if finite or cfg.enabled else (0.0, 0.0, 0.0)
+        self._xd_prev = tuple(v) if all(map(math.isfinite, v)) else (0.0, 0.0, 0.0)
+        return np.array(out), scale
 
-    def _settle(self, xd: np.ndarray, dt: float) -> None:
+    def _settle(self, xd: list[float], dt: float) -> None:
         """Replace the last tick's reservation by the work its command really did."""
-        work = 0.5 * float(self._u_prev @ (self._xd_prev + xd)) * dt
+        u, v0 = self._u_prev, self._xd_prev
+        work = 0.5 * (u[0] * (v0[0] + xd[0]) + u[1] * (v0[1] + xd[1]) + u[2] * (v0[2] + xd[2])) * dt
         if not math.isfinite(work):
             work = self._reserved
         if work > 0.0:

@@ -1,25 +1,40 @@
-"""Teacher robot control in task space (P1 (1)-(2)), pure numpy."""
+"""Teacher robot control in task space (P1 (1)-(2)), as one compiled kernel per tick."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from common.jit import kernel
 from common.task_control import Gains
-
-
-def pull_force(
-    eta: float, x_s: np.ndarray, xd_s: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains
-) -> np.ndarray:
-    """η u_t: the η-gated PD+ pull of the TR towards the SR, P1 (1)-(2). The TR's full command
-    adds the rendered contact, :func:`render_force`."""
-    return eta * (g.k_n_m * (x_s - x) + g.d_n_s_m * (xd_s - xd))
 
 
 def render_force(f_ext_s: np.ndarray, render_gain: float = 1.0) -> np.ndarray:
     """The SR's contact reaction on the handle: −f_ext,s (the table pushes back on the hand)."""
-    return -render_gain * f_ext_s
+    return -render_gain * np.asarray(f_ext_s, dtype=float)
 
 
-def hold_force(x_hold: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains) -> np.ndarray:
-    """Safe state of the handle: a soft hold of a pose, no remote force."""
-    return g.k_n_m * (x_hold - x) - g.d_n_s_m * xd
+def gains_vector(pd_plus: Gains, hold: Gains) -> np.ndarray:
+    """The gains :func:`command` reads: K_t, D_t of the pull, K_hold, D_hold."""
+    return np.array([pd_plus.k_n_m, pd_plus.d_n_s_m, hold.k_n_m, hold.d_n_s_m])
+
+
+@kernel("void(f8, f8, in1, in1, in1, f8, in1, in1, in1, f8[::1], f8[::1], f8[::1])")
+def command(eta_s, w, x_s, xd_s, f_render, d_z, x, xd, x_hold, gains, u_remote, u):
+    """The handle's task force into ``u`` (and its remote part into ``u_remote``):
+
+    u_remote = w (η u_t + D_z) + f_render: the η-gated PD+ pull u_t = K_t (x_s − x) +
+    D_t (ẋ_s − ẋ) of the TR towards the SR (P1 (1)-(2)), a damper −d_z ż along the table's
+    normal against a delayed contact (0 on a fast link), and the SR's rendered contact
+    ``f_render``; while the coupling ramps in (``w`` < 1) the safe hold K_hold (x_hold − x) −
+    D_hold ẋ is added with weight 1 − w."""
+    k_t, d_t, k_h, d_h = gains[0], gains[1], gains[2], gains[3]
+    for i in range(3):
+        pull = eta_s * (k_t * (x_s[i] - x[i]) + d_t * (xd_s[i] - xd[i]))
+        if i == 2:
+            pull -= d_z * xd[2]
+        r = w * pull + f_render[i]
+        u_remote[i] = r
+        v = r
+        if w < 1.0:
+            v += (1.0 - w) * (k_h * (x_hold[i] - x[i]) - d_h * xd[i])
+        u[i] = v

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from common.errors import ConfigError
+from common.jit import kernel
 from common.scenario import Scenario, SkillSpec
 
 
@@ -73,20 +74,17 @@ def smoothstep(s: float) -> tuple[float, float]:
 
 
 class _Shape(NamedTuple):
-    """One skill's Fourier coefficients, rows x, y, fz; ``rate_*`` those of d/dθ."""
+    """One skill's Fourier coefficients, rows x, y, fz."""
 
     k: np.ndarray  # (n,) harmonic numbers 1..n
     mean: np.ndarray  # (3,)
     cos: np.ndarray  # (3, n)
     sin: np.ndarray  # (3, n)
-    rate_cos: np.ndarray  # (3, n) = k · sin
-    rate_sin: np.ndarray  # (3, n) = −k · cos
 
     @classmethod
     def of(cls, skill: SkillSpec) -> _Shape:
-        mean, cos, sin = skill.coefficients()
-        k = np.arange(1.0, cos.shape[1] + 1.0)
-        return cls(k, mean, cos, sin, k * sin, -k * cos)
+        mean, cos, sin = (np.ascontiguousarray(a, dtype=float) for a in skill.coefficients())
+        return cls(np.arange(1.0, cos.shape[1] + 1.0), mean, cos, sin)
 
 
 class ScriptedOperator:
@@ -109,7 +107,7 @@ class ScriptedOperator:
         self._shapes = [_Shape.of(skill) for skill in scenario.skills]
         self._windows = [(s.t_start, s.t_hands_off, s.t_end) for s in scenario.skills]
         self._grasp_skill = -1
-        self._x_grasp = np.zeros(2)
+        self._x_grasp = (0.0, 0.0)
         self._z_grasp = 0.0
 
     def _locate(self, t: float) -> int:
@@ -129,25 +127,46 @@ class ScriptedOperator:
             return OperatorOutput(np.zeros(3), np.array(x_t, dtype=float), i, theta, False)
         if self._grasp_skill != i:  # first tick of this demo: grasp the handle where it is
             self._grasp_skill = i
-            self._x_grasp = np.array(x_t[:2], dtype=float)
+            self._x_grasp = (float(x_t[0]), float(x_t[1]))
             self._z_grasp = float(x_t[2])
         shape = self._shapes[i]
-        kt = shape.k * theta
-        c, s = np.cos(kt), np.sin(kt)
-        value = shape.mean + shape.cos @ c + shape.sin @ s  # (3,) x, y offsets and fz
-        rate = skill.omega * (shape.rate_cos @ c + shape.rate_sin @ s)  # d/dt
-        target = self._center + value[:2]
+        value, rate = np.empty(3), np.empty(3)  # x, y offsets and fz; their rates d/dt
+        fourier(theta, skill.omega, shape.k, shape.mean, shape.cos, shape.sin, value, rate)
+        (vx, vy, fz), (rx, ry, _) = value.tolist(), rate.tolist()
+        tx, ty = self._center[0] + vx, self._center[1] + vy
         if self.cfg.approach_s > 0.0:
             w, dw_ds = smoothstep((t - skill.t_start) / self.cfg.approach_s)
             w_rate = dw_ds / self.cfg.approach_s
         else:
             w, w_rate = 1.0, 0.0
-        x_hand = (1.0 - w) * self._x_grasp + w * target
-        xd_hand = w * rate[:2] + w_rate * (target - self._x_grasp)
-        f_h = np.empty(3)
-        f_h[:2] = self.stiffness * (x_hand - x_t[:2]) + self.damping * (xd_hand - xd_t[:2])
-        f_h[2] = w * (value[2] - self.z_damping * xd_t[2])
-        travel = x_t[2] - self._z_grasp  # the arm's reach: stiff beyond ± reach_m
+        (px, py, pz), (vhx, vhy, vhz) = x_t.tolist(), xd_t.tolist()
+        gx, gy = self._x_grasp
+        x_hand = ((1.0 - w) * gx + w * tx, (1.0 - w) * gy + w * ty)
+        xd_hand = (w * rx + w_rate * (tx - gx), w * ry + w_rate * (ty - gy))
+        k, d = self.stiffness, self.damping
+        f_z = w * (fz - self.z_damping * vhz)
+        travel = pz - self._z_grasp  # the arm's reach: stiff beyond ± reach_m
         if abs(travel) > self.cfg.reach_m:
-            f_h[2] -= self.cfg.reach_stiffness * (travel - math.copysign(self.cfg.reach_m, travel))
-        return OperatorOutput(f_h, np.array([x_hand[0], x_hand[1], x_t[2]]), i, theta, True)
+            f_z -= self.cfg.reach_stiffness * (travel - math.copysign(self.cfg.reach_m, travel))
+        f_h = np.array(
+            [
+                k * (x_hand[0] - px) + d * (xd_hand[0] - vhx),
+                k * (x_hand[1] - py) + d * (xd_hand[1] - vhy),
+                f_z,
+            ]
+        )
+        return OperatorOutput(f_h, np.array([x_hand[0], x_hand[1], pz]), i, theta, True)
+
+
+@kernel("void(f8, f8, f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1])")
+def fourier(theta, omega, k, mean, cos, sin, value, rate):
+    """value = mean + Σ_k cos_k cos kθ + sin_k sin kθ per row, and its rate d/dt at θ̇ = ω."""
+    for r in range(mean.shape[0]):
+        v = mean[r]
+        dv = 0.0
+        for j in range(k.shape[0]):
+            c, s = math.cos(k[j] * theta), math.sin(k[j] * theta)
+            v += cos[r, j] * c + sin[r, j] * s
+            dv += k[j] * (sin[r, j] * c - cos[r, j] * s)
+        value[r] = v
+        rate[r] = omega * dv

@@ -18,12 +18,12 @@ from common.passivity import TeacherPassivity
 from common.robot import Robot
 from common.scenario import Scenario
 from common.station_base import Divergence, PeerLink, StationClock
-from common.task_control import InertiaShaper
+from common.task_control import InertiaShaper, hold_force
 from common.trace import Trace
 from common.transport import Transport
 from netem.model import Impairment
 from teacher_station.config import TeacherConfig
-from teacher_station.controller import hold_force, pull_force, render_force
+from teacher_station.controller import command, gains_vector, render_force
 from teacher_station.operator import ScriptedOperator
 
 if TYPE_CHECKING:
@@ -67,6 +67,7 @@ class TeacherStation(StationClock):
         self._coasted = 0  # ticks coasted through since the last tick
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         self.tdpa = TeacherPassivity(cfg.tdpa)
+        self._gains = gains_vector(cfg.pd_plus, cfg.hold)
         self.dashboard = dashboard  # Rerun logging (common.dashboard), decimated and batched
         self.delay_damping = 0.0  # N s/m, see TdpaConfig.delay_damping_n_m
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
@@ -115,31 +116,27 @@ class TeacherStation(StationClock):
         self.f_h = op.f_h
         student = link.last if link.present else STUDENT_IDLE
         w = link.coupling()
+        u, u_remote = np.empty(3), np.zeros(3)
         if w > 0.0:
             # the rendered contact (ramped in with the coupling) through the passivity controller
             f_render = self.tdpa.step(
-                w * render_force(student.f_ext, self.cfg.render_gain),
-                op.f_h,
-                xd,
-                student.e_in,
+                w * render_force(student.f_ext, self.cfg.render_gain), op.f_h, xd, student.e_in,
                 self.dt,
-            )
+            )  # fmt: skip
             # first order: with the student's (8) also predicting to second order, the round
             # trip carried twice the lead, and at 100 ms the scenario diverged at a handover
             x_s = link.held_position(student, self.cfg.pull_prediction_s)
-            pull = pull_force(student.eta, x_s, student.xd, x, xd, self.cfg.pd_plus)
             # a damper on the handle against the delayed contact's negative damping (TDPA on)
             delay = link.delay_s
             self.delay_damping = self.tdpa.delay_damping(None if delay is None else 2.0 * delay)
-            u_remote = w * (pull + self.delay_damper(f_render, xd)) + f_render
-            u = u_remote
-            if w < 1.0:  # ramping in: blend from the safe hold
-                u = u + (1.0 - w) * hold_force(self.x_hold, x, xd, self.cfg.hold)
+            command(
+                student.eta, w, x_s, student.xd, f_render, self.delay_damper(f_render), x, xd,
+                self.x_hold, self._gains, u_remote, u,
+            )  # fmt: skip
         else:
-            u_remote = np.zeros(3)
             u = hold_force(self.x_hold, x, xd, self.cfg.hold)
         # the handle as a light, decoupled mass (its acceleration over any ticks coasted through)
-        u = u + self.shaper.step(robot.dyn, xd, (1 + self._coasted) * self.dt)
+        u += self.shaper.step(robot.dyn, xd, (1 + self._coasted) * self.dt)
         self._coasted = 0
         robot.command(u)
         timer.lap(CONTROL)
@@ -194,16 +191,15 @@ class TeacherStation(StationClock):
         if log.due_spatial(k):
             log.arm(t, None, self.robot.dyn.skeleton(), x, f_remote)
 
-    def delay_damper(self, f_render: np.ndarray, xd: np.ndarray) -> np.ndarray:
-        """The delay damping along the table's normal (z, SPEC §5), the direction the delayed
-        contact stiffness acts in, faded in over the first 2 N of rendered normal force. Not
+    def delay_damper(self, f_render: np.ndarray) -> float:
+        """The delay damping (N s/m) along the table's normal (z, the direction the delayed
+        contact stiffness acts in), faded in over the first 2 N of rendered normal force. Not
         along the rendered force itself: its friction part would make the damper push
         steadily against the motion's direction. The handle stays free across the table."""
         d = self.delay_damping
         if d == 0.0:
-            return np.zeros(3)
-        s = min(abs(float(f_render[2])) / CONTACT_FADE_N, 1.0)
-        return np.array([0.0, 0.0, -d * s * float(xd[2])])
+            return 0.0
+        return d * min(abs(float(f_render[2])) / CONTACT_FADE_N, 1.0)
 
     def coast(self, n: int) -> None:
         self.robot.coast(n)
