@@ -38,10 +38,15 @@ if "NUMBA_CACHE_DIR" not in os.environ:
 import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
 from numba import types  # noqa: E402
 
-# Signature names: numba's (f8, i8, b1, f8[::1] a C-contiguous array, f8[:] any layout…) and
-# ``in1``, a 1-D float64 array of any layout that the kernel only reads; it accepts read-only
-# arrays too (a decoded message's vectors are read-only).
-_NAMES = {**types.__dict__, "in1": types.Array(types.float64, 1, "A", readonly=True)}
+# Signature names: numba's (f8, i8, b1, f8[::1] a C-contiguous array, f8[:] any layout…) and,
+# for arrays the kernel only reads, ``in1`` (1-D float64, any layout) and ``bytes1`` (1-D
+# uint8, contiguous): these accept read-only arrays too (a decoded message's vectors, a view
+# of received bytes).
+_NAMES = {
+    **types.__dict__,
+    "in1": types.Array(types.float64, 1, "A", readonly=True),
+    "bytes1": types.Array(types.uint8, 1, "C", readonly=True),
+}
 
 
 def kernel(signature: str):

@@ -16,8 +16,8 @@ from typing import NamedTuple
 import msgpack
 import numpy as np
 
+from common.codec import FixedLayout, pack, student_values, teacher_values, unpack
 from common.errors import MessageError
-from common.jit import kernel
 
 SCHEMA_VERSION = 2  # 2: the teacher's e_in_f (TDPA force channel)
 KINDS = ("teacher", "student")
@@ -100,7 +100,7 @@ class MessageLimits:
     max_future_s: float = 1.0  # t more than this ahead of receiver_now is out_of_range
     # (lo, hi) per bounded field, derived once from the limits above.
     _bounds: dict[str, tuple[float, float]] = field(init=False, repr=False, compare=False)
-    _flat_bounds: dict[str, tuple[np.ndarray, np.ndarray]] = field(
+    _slot_bounds: dict[str, tuple[np.ndarray, np.ndarray]] = field(
         init=False, repr=False, compare=False
     )
 
@@ -139,16 +139,15 @@ class MessageLimits:
             "e_in_f": e,
         }
         object.__setattr__(self, "_bounds", bounds)
-        # the same as flat (lo, hi) arrays per kind: the vectors' components, then the scalars
-        flat = {}
-        for kind, layout in _LAYOUT.items():
-            names = [n for n, s in layout.items() if s == "vector"]
-            names = [n for n in names for _ in range(3)]
-            names += [n for n, s in layout.items() if s == "scalar"]
-            lo = np.array([bounds.get(n, (-math.inf, math.inf))[0] for n in names])
-            hi = np.array([bounds.get(n, (-math.inf, math.inf))[1] for n in names])
-            flat[kind] = (lo, hi)
-        object.__setattr__(self, "_flat_bounds", flat)
+        # the same per value slot of each kind's fixed layout, after seq (no bound: finite)
+        slot_bounds = {}
+        for kind, fixed in _FIXED.items():
+            names = [slot.partition("[")[0] for slot in fixed.slots[1:]]
+            free = (-math.inf, math.inf)
+            lo = np.array([bounds.get(n, free)[0] for n in names])
+            hi = np.array([bounds.get(n, free)[1] for n in names])
+            slot_bounds[kind] = (lo, hi)
+        object.__setattr__(self, "_slot_bounds", slot_bounds)
 
 
 Message = TeacherState | StudentState
@@ -181,6 +180,7 @@ _LAYOUT = {
 }
 _CLASS = {"teacher": TeacherState, "student": StudentState}
 _KEYS = {kind: frozenset(layout) | {"v", "k"} for kind, layout in _LAYOUT.items()}
+_FIXED = {kind: FixedLayout(kind, SCHEMA_VERSION, layout) for kind, layout in _LAYOUT.items()}
 _VECTORS = {
     kind: [n for n, s in layout.items() if s == "vector"] for kind, layout in _LAYOUT.items()
 }
@@ -191,41 +191,39 @@ _packer = msgpack.Packer()
 
 
 def encode(msg: Message) -> bytes:
-    """The msgpack payload of ``msg``: a map of the field names plus ``v`` and ``k``."""
+    """The msgpack payload of ``msg``: a map of the field names plus ``v`` and ``k``, in the
+    fixed layout of :mod:`common.codec` (every number a float64, ``seq`` a uint64)."""
     if type(msg) is TeacherState:
-        return _packer.pack(
-            {
-                "v": SCHEMA_VERSION,
-                "k": "teacher",
-                "seq": int(msg.seq),
-                "t": float(msg.t),
-                "x": msg.x.tolist(),
-                "xd": msg.xd.tolist(),
-                "f_h": msg.f_h.tolist(),
-                "e_in": float(msg.e_in),
-                "e_out": float(msg.e_out),
-                "e_in_f": float(msg.e_in_f),
-            }
-        )
-    if type(msg) is StudentState:
-        return _packer.pack(
-            {
-                "v": SCHEMA_VERSION,
-                "k": "student",
-                "seq": int(msg.seq),
-                "t": float(msg.t),
-                "x": msg.x.tolist(),
-                "xd": msg.xd.tolist(),
-                "f_ext": msg.f_ext.tolist(),
-                "eta": float(msg.eta),
-                "x_ref": msg.x_ref.tolist(),
-                "f_ref": msg.f_ref.tolist(),
-                "omega": float(msg.omega),
-                "e_in": float(msg.e_in),
-                "e_out": float(msg.e_out),
-            }
-        )
-    raise TypeError(f"encode expects a TeacherState or StudentState, got {type(msg).__name__}")
+        fixed = _FIXED["teacher"]
+        values = np.empty(len(fixed.slots) - 1)
+        teacher_values(msg.t, msg.x, msg.xd, msg.f_h, msg.e_in, msg.e_out, msg.e_in_f, values)
+    elif type(msg) is StudentState:
+        fixed = _FIXED["student"]
+        values = np.empty(len(fixed.slots) - 1)
+        student_values(
+            msg.t, msg.x, msg.xd, msg.f_ext, msg.eta, msg.x_ref, msg.f_ref, msg.omega, msg.e_in,
+            msg.e_out, values,
+        )  # fmt: skip
+    else:
+        raise TypeError(f"encode expects a TeacherState or StudentState, got {type(msg).__name__}")
+    seq = int(msg.seq)
+    if not 0 <= seq < _SEQ_END:
+        raise ValueError(f"seq must be in [0, 2**63), got {seq}")
+    out = np.empty(fixed.size, dtype=np.uint8)
+    pack(fixed.template, fixed.offsets, seq, values, out)
+    return out.tobytes()
+
+
+def _from_values(expect: str, seq: int, v: np.ndarray) -> Message:
+    """The message of a fixed-layout payload's values (field order after seq)."""
+    s = v.tolist()
+    v.flags.writeable = False  # a decoded message is shared (Receiver.last)
+    if expect == "teacher":  # t, x, xd, f_h, e_in, e_out, e_in_f
+        return TeacherState(seq, s[0], v[1:4], v[4:7], v[7:10], s[10], s[11], s[12])
+    # t, x, xd, f_ext, eta, x_ref, f_ref, omega, e_in, e_out
+    return StudentState(
+        seq, s[0], v[1:4], v[4:7], v[7:10], s[10], v[11:14], v[14:17], s[17], s[18], s[19]
+    )
 
 
 def decode(payload: bytes, expect: str, limits: MessageLimits) -> Message:
@@ -236,10 +234,15 @@ def decode(payload: bytes, expect: str, limits: MessageLimits) -> Message:
     layout = _LAYOUT.get(expect)
     if layout is None:
         raise ValueError(f"expect must be one of {KINDS}, got {expect!r}")
+    fixed = _FIXED[expect]
+    if type(payload) is bytes and len(payload) == fixed.size:  # what the stations send
+        values = np.empty(len(fixed.slots) - 1)
+        lo, hi = limits._slot_bounds[expect]
+        buf = np.frombuffer(payload, dtype=np.uint8)
+        seq = unpack(buf, fixed.template, fixed.mask, fixed.offsets, values, lo, hi)
+        if seq >= 0:
+            return _from_values(expect, seq, values)
     data = _unpack(payload, limits.max_bytes)
-    msg = _decode_valid(data, expect, limits)
-    if msg is not None:
-        return msg
     _check_header(data, expect)
     bounds = limits._bounds
     values = {}
@@ -252,54 +255,6 @@ def decode(payload: bytes, expect: str, limits: MessageLimits) -> Message:
         else:
             values[name] = _seq(raw)
     return _CLASS[expect](**values)
-
-
-def _decode_valid(data: dict, expect: str, limits: MessageLimits) -> Message | None:
-    """The message, if ``data`` is a ``expect`` map with every field present and every number a
-    float in range (what the stations send), checked in one pass; None for anything else,
-    which the field-by-field checks then explain."""
-    if data.keys() != _KEYS[expect]:
-        return None
-    v, seq = data["v"], data["seq"]
-    if type(v) is not int or v != SCHEMA_VERSION or data["k"] != expect:
-        return None
-    if type(seq) is not int or not 0 <= seq < _SEQ_END:
-        return None
-    flat = []
-    for name in _VECTORS[expect]:
-        raw = data[name]
-        if type(raw) is not list or len(raw) != 3:
-            return None
-        flat += raw
-    n_vec = len(flat)
-    for name in _SCALARS[expect]:
-        flat.append(data[name])
-    for item in flat:
-        if type(item) is not float:
-            return None
-    values = np.array(flat)
-    lo, hi = limits._flat_bounds[expect]
-    if not _in_bounds(values, lo, hi):
-        return None
-    v = values[:n_vec]
-    v.flags.writeable = False  # a decoded message is shared (Receiver.last)
-    if expect == "teacher":  # t, x, xd, f_h | e_in, e_out, e_in_f
-        return TeacherState(seq, flat[9], v[0:3], v[3:6], v[6:9], flat[10], flat[11], flat[12])
-    # t, x, xd, f_ext, x_ref, f_ref | eta, omega, e_in, e_out
-    return StudentState(
-        seq, flat[15], v[0:3], v[3:6], v[6:9], flat[16], v[9:12], v[12:15], flat[17], flat[18],
-        flat[19],
-    )  # fmt: skip
-
-
-@kernel("b1(f8[::1], f8[::1], f8[::1])")
-def _in_bounds(values, lo, hi):
-    """Every value finite and within [lo, hi]."""
-    for i in range(values.shape[0]):
-        v = values[i]
-        if not (math.isfinite(v) and lo[i] <= v <= hi[i]):
-            return False
-    return True
 
 
 def _unpack(payload: bytes, max_bytes: int) -> dict:
