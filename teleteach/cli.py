@@ -100,8 +100,8 @@ def _run_station(
     loop_cfg = _loop_config(config)
     dash_cfg = _dashboard(rerun, config)
     transport = ZenohTransport(role, session, zcfg)
-    # the dashboard opens before the loop takes real-time priority (Rerun's threads inherit it)
-    stream, loggers = open_dashboard(dash_cfg, session, role, 1.0 / loop_cfg.rate_hz)
+    # the dashboard worker starts before the loop (its process does the Rerun work)
+    worker, loggers = open_dashboard(dash_cfg, session, role, 1.0 / loop_cfg.rate_hz)
     try:
         station, default_duration = build(transport, loggers.get(role))
         limits = RunLimits(duration if duration is not None else default_duration, wait_peer)
@@ -110,7 +110,7 @@ def _run_station(
             path = write_station_outputs(station, summary, out)
             console.print(f"{role}: wrote {path}")
     finally:
-        close_dashboard(stream, loggers)
+        close_dashboard(worker, loggers)
         transport.close()
     if not summary["peer_seen"]:
         raise TeleteachError(f"{role}: stopped before any peer appeared")

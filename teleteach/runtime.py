@@ -168,28 +168,27 @@ def _json_default(value):
 def open_dashboard(
     cfg: DashboardConfig | None, session: str, role: str | None, dt: float
 ) -> tuple[object | None, dict]:
-    """A Rerun stream and a logger per station this process runs (``role``, or both if None);
-    nothing when off. Opened before the loop takes real-time priority (Rerun's threads would
-    inherit it)."""
+    """The dashboard worker process and a logger per station this process runs (``role``, or
+    both if None); nothing when off. Started before the loop: the loggers only write to a
+    pipe, the worker does the Rerun work (:mod:`common.dashboard_worker`)."""
     if cfg is None or not cfg.enabled:
         return None, {}
-    from common.dashboard import StationLogger, open_stream
+    from common.dashboard_worker import DashboardWorker
 
-    stream = open_stream(cfg, session, role)
-    if stream is None:
+    worker = DashboardWorker(cfg, session, role, dt)
+    if not worker.enabled:
         return None, {}
-    roles = ("teacher", "student") if role is None else (role,)
-    return stream, {r: StationLogger(stream, r, cfg, dt) for r in roles}
+    return worker, worker.loggers
 
 
-def close_dashboard(stream, loggers: dict) -> None:
-    if stream is None:
+def close_dashboard(worker, loggers: dict) -> None:
+    """Let the worker flush and finish (the .rrd is complete afterwards)."""
+    if worker is None:
         return
-    from common.dashboard import close_stream
-
-    for logger in loggers.values():
-        logger.close()
-    close_stream(stream)
+    dropped = worker.dropped()
+    if dropped:
+        _log.warning("Rerun: %d dashboard frames dropped (the worker fell behind)", dropped)
+    worker.close()
 
 
 def incoming_impairment(profile: NetemProfile | None, role: str, seed: int) -> Impairment | None:
@@ -235,7 +234,7 @@ def run_inproc(
     ``dashboard``: Rerun logging of both stations into one recording named ``session``.
     """
     bus = InprocBus()
-    stream, loggers = open_dashboard(dashboard, session, None, teacher_cfg.scene.timestep_s)
+    worker, loggers = open_dashboard(dashboard, session, None, teacher_cfg.scene.timestep_s)
     teacher = TeacherStation(
         teacher_cfg,
         scenario,
@@ -259,7 +258,7 @@ def run_inproc(
     try:
         run_lockstep([teacher, student], bus.flush, n, stats, on_tick)
     finally:
-        close_dashboard(stream, loggers)
+        close_dashboard(worker, loggers)
     wall = time.perf_counter() - t0
     for st in stats:
         st.wall_s = wall

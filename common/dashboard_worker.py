@@ -1,0 +1,225 @@
+"""The dashboard in a process of its own: Rerun's encoding and sending off the control thread.
+
+A :class:`StationLogger` send costs 0.3-1 ms (building Arrow batches, Rerun's chunking), and a
+thread in the station's process would take the GIL from the control loop for as long. So a
+station logs through a :class:`RemoteLogger` (the same calls, at the same decimated rates):
+each call packs its numbers (float32, times float64) into one frame and writes it to a pipe,
+a few µs, never blocking (a full pipe drops the frame and counts it). A child process
+(``python -m common.dashboard_worker``) reads the frames and logs them with StationLoggers on
+its own recording stream, at a lower CPU priority than the stations.
+
+Frame: ``<IBBdd`` (body length, role index, kind, t_sim, t_wall) then float32 values: kind
+``s`` scalars in ``scalar_paths`` order (NaN: not in this row), ``a`` the arm's points, its
+contact point and force (NaN: none), ``d`` a DMP cycle's x-y points, ``q`` the end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fcntl
+import json
+import logging
+import math
+import os
+import select
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+
+import numpy as np
+
+from common.dashboard import DEFAULT_SCALARS, ROLES, DashboardConfig, _due, _every
+
+_log = logging.getLogger("teleteach.dashboard")
+_HEAD = struct.Struct("<IBBdd")
+_PIPE_BYTES = 1 << 20  # asked of the kernel for the pipe (F_SETPIPE_SZ)
+_MAX_FRAME = select.PIPE_BUF  # a frame this long is written whole or not at all
+MAX_DMP_POINTS = (_MAX_FRAME - _HEAD.size) // 8  # x-y float32 pairs in one frame
+_NICE = 10  # the worker's niceness: the stations come first
+_POLL_S = 0.02  # how often the worker reads the pipe
+
+
+class RemoteLogger:
+    """A station's dashboard logger whose work happens in the worker process (the
+    :class:`~common.dashboard.StationLogger` interface a station uses)."""
+
+    def __init__(self, fd: int, role: str, cfg: DashboardConfig, dt: float) -> None:
+        self._fd = fd
+        self.role = role
+        self._role = ROLES.index(role)
+        self.scalar_paths = DEFAULT_SCALARS[role]
+        self._col = {name: i for i, name in enumerate(self.scalar_paths)}
+        self._r_scalar = _every(dt, cfg.scalar_hz)
+        self._r_spatial = _every(dt, cfg.spatial_hz)
+        self._row = np.full(len(self.scalar_paths), np.nan, dtype=np.float32)
+        self.dropped = 0  # frames the pipe had no room for
+        self.sent = 0
+
+    def due_scalar(self, k: int) -> bool:
+        return self._fd >= 0 and _due(k, self._r_scalar)
+
+    def due_spatial(self, k: int) -> bool:
+        return self._fd >= 0 and _due(k, self._r_spatial)
+
+    def scalars(self, t_sim: float, t_wall: float | None, values: Mapping[str, float]) -> None:
+        row = self._row
+        row.fill(np.nan)
+        col = self._col
+        for name, v in values.items():
+            row[col[name]] = v
+        self._write(b"s", t_sim, t_wall, row.tobytes())
+
+    def arm(self, t_sim, t_wall, link_positions, contact_point=None, contact_force=None) -> None:
+        pts = np.asarray(link_positions, dtype=np.float32).reshape(-1)
+        extra = np.full(6, np.nan, dtype=np.float32)
+        if contact_force is not None:
+            origin = link_positions[-1] if contact_point is None else contact_point
+            extra[:3], extra[3:] = origin, contact_force
+        self._write(b"a", t_sim, t_wall, pts.tobytes() + extra.tobytes())
+
+    def dmp_cycle(self, t_sim: float, xy: np.ndarray, t_wall: float | None = None) -> None:
+        xy = np.asarray(xy, dtype=np.float32)
+        if len(xy) > MAX_DMP_POINTS:  # one frame: the strip, evenly thinned
+            xy = xy[np.linspace(0, len(xy) - 1, MAX_DMP_POINTS).round().astype(int)]
+        self._write(b"d", t_sim, t_wall, xy.tobytes())
+
+    def _write(self, kind: bytes, t_sim: float, t_wall: float | None, body: bytes) -> None:
+        if self._fd < 0:
+            return
+        wall = time.time() if t_wall is None else t_wall
+        frame = _HEAD.pack(len(body), self._role, kind[0], t_sim, wall) + body
+        try:
+            os.write(self._fd, frame)
+            self.sent += 1
+        except BlockingIOError:
+            self.dropped += 1
+        except OSError:  # the worker is gone: the station goes on without its dashboard
+            self._fd = -1
+
+    def close(self) -> None:
+        self._fd = -1
+
+
+class DashboardWorker:
+    """The worker process of one station process (``role``, or both stations when None)."""
+
+    def __init__(
+        self, cfg: DashboardConfig, session: str, role: str | None, dt: float, ready_s: float = 60
+    ) -> None:
+        self.roles = ROLES if role is None else (role,)
+        read_fd, self._fd = os.pipe()
+        ready_r, ready_w = os.pipe()
+        try:
+            fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
+        except OSError:  # a smaller pipe only drops more under a backlog
+            pass
+        os.set_blocking(self._fd, False)
+        spec = {"cfg": dataclasses.asdict(cfg), "session": session, "role": role, "dt": dt}
+        cmd = [sys.executable, "-m", "common.dashboard_worker", json.dumps(spec)]
+        self.process = subprocess.Popen(
+            [*cmd, str(read_fd), str(ready_w)], pass_fds=(read_fd, ready_w), close_fds=True
+        )
+        os.close(read_fd)
+        os.close(ready_w)
+        ready, _, _ = select.select([ready_r], [], [], ready_s)
+        answer = os.read(ready_r, 16) if ready else b""
+        os.close(ready_r)
+        self.enabled = answer == b"ok"
+        if not self.enabled:  # off, failed, or too slow: the stations run without it
+            _log.warning("Rerun: the dashboard process did not start (%r); dashboard off", answer)
+            self.close()
+        self.loggers = {r: RemoteLogger(self._fd, r, cfg, dt) for r in self.roles}
+
+    def close(self, timeout_s: float = 30.0) -> None:
+        """Ask the worker to flush and exit, and wait for it (the .rrd is complete after)."""
+        if self._fd >= 0:
+            for lg in getattr(self, "loggers", {}).values():
+                lg.close()
+            os.set_blocking(self._fd, True)
+            try:
+                os.write(self._fd, _HEAD.pack(0, 0, ord("q"), 0.0, 0.0))
+            except OSError:
+                pass
+            os.close(self._fd)
+            self._fd = -1
+        try:
+            self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            _log.warning("Rerun: the dashboard process did not finish in %g s", timeout_s)
+            self.process.kill()
+            self.process.wait()
+
+    def dropped(self) -> int:
+        return sum(lg.dropped for lg in self.loggers.values())
+
+
+def _serve(spec: dict, read_fd: int, ready_fd: int) -> None:
+    """The worker: open the stream, log every frame, flush and close at the end."""
+    from common.dashboard import StationLogger, close_stream, open_stream
+
+    try:
+        os.nice(_NICE)
+    except OSError:
+        pass
+    cfg = DashboardConfig(**spec["cfg"])
+    stream = open_stream(cfg, spec["session"], spec["role"])
+    os.write(ready_fd, b"ok" if stream is not None else b"off")
+    os.close(ready_fd)
+    if stream is None:
+        return
+    roles = ROLES if spec["role"] is None else (spec["role"],)
+    loggers = {ROLES.index(r): StationLogger(stream, r, cfg, spec["dt"]) for r in roles}
+    buf = b""
+    # polled, not waited on: a reader blocked on the pipe would be woken by every write, and
+    # that wake-up is paid inside the station's control tick
+    os.set_blocking(read_fd, False)
+    try:
+        while True:
+            try:
+                chunk = os.read(read_fd, _PIPE_BYTES)
+            except BlockingIOError:
+                time.sleep(_POLL_S)
+                continue
+            if not chunk:
+                break
+            buf += chunk
+            buf, done = _dispatch(buf, loggers)
+            if done:
+                break
+    finally:
+        for lg in loggers.values():
+            lg.close()
+        close_stream(stream)
+
+
+def _dispatch(buf: bytes, loggers: dict) -> tuple[bytes, bool]:
+    """Log every whole frame in ``buf``; the rest of it, and whether the end frame came."""
+    at = 0
+    while len(buf) - at >= _HEAD.size:
+        n, role, kind, t_sim, t_wall = _HEAD.unpack_from(buf, at)
+        if len(buf) - at - _HEAD.size < n:
+            break
+        body = np.frombuffer(buf, dtype=np.float32, count=n // 4, offset=at + _HEAD.size)
+        at += _HEAD.size + n
+        if kind == ord("q"):
+            return b"", True
+        lg = loggers.get(role)
+        if lg is None:
+            continue
+        if kind == ord("s"):
+            lg.scalars(t_sim, t_wall, body.astype(np.float64))
+        elif kind == ord("a"):
+            pts, extra = body[:-6].reshape(-1, 3), body[-6:]
+            if math.isnan(extra[3]):
+                lg.arm(t_sim, t_wall, pts)
+            else:
+                lg.arm(t_sim, t_wall, pts, extra[:3], extra[3:])
+        elif kind == ord("d"):
+            lg.dmp_cycle(t_sim, body.reshape(-1, 2).astype(np.float64), t_wall)
+    return buf[at:], False
+
+
+if __name__ == "__main__":
+    _serve(json.loads(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]))
