@@ -49,6 +49,12 @@ _NAMES = {
 }
 
 
+def cache_is_empty() -> bool:
+    """Whether no kernel has been cached yet in this environment (the next import compiles)."""
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    return root is None or not any(Path(root).rglob("*.nbi"))
+
+
 def kernel(signature: str):
     """Compile the decorated function for ``signature`` (e.g. ``"f8(in1, f8[::1])"``, see
     ``_NAMES``) in nopython mode, cached; IEEE arithmetic (no fast-math, so NaN checks hold)."""

@@ -4,13 +4,18 @@ Catch-up policy. Tick k is due at ``t0 + k·period``; deadlines never drift. A t
 late runs at once, without sleeping, so short hiccups are absorbed by running the next ticks
 back to back. If the loop falls more than ``catchup_ms`` behind (the VM stalls a process for tens
 of ms at times), the missed *control* ticks are not replayed: the simulated world is advanced
-through them under the last command (zero-order hold, as a real robot's plant keeps moving when
-its controller misses cycles) and they are counted as ``skipped``. So the station's simulated time
-never lags wall time by more than ``catchup_ms`` plus one tick, and every skipped tick is reported.
+through them, and they are counted as ``skipped``: under the last command (zero-order hold, as a
+real robot's plant keeps moving when its controller misses cycles) for at most ``zoh_max_ms``,
+then with the arm braked (gravity compensation and joint damping, no task force: a robot whose
+commands stop coming stops, as libfranka's does), counted as ``braked``. So the station's
+simulated time never lags wall time by more than ``catchup_ms`` plus one tick, no arm runs on a
+torque more than ``zoh_max_ms`` stale, and every skipped tick is reported. A loop that keeps
+falling behind says so (a warning at most every ``warn_every_s``).
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -18,11 +23,16 @@ from typing import Protocol
 
 import numpy as np
 
+_log = logging.getLogger("teleteach.loop")
+
 
 @dataclass(frozen=True)
 class LoopConfig:
     rate_hz: float = 1000.0
     catchup_ms: float = 10.0  # beyond this lag, missed control ticks are skipped (world under ZOH)
+    zoh_max_ms: float = 5.0  # skipped ticks run the last torque this long at most, then brake
+    warn_on_time: float = 0.9  # warn when fewer ticks than this started on time in a second
+    warn_every_s: float = 10.0
     # Real-time mode asks the OS for SCHED_FIFO at this priority for the control thread and
     # holds /dev/cpu_dma_latency at 0, as a real robot's control loop would (best effort: both
     # need privileges; what was granted is reported). 0 keeps the default scheduler.
@@ -35,6 +45,12 @@ class LoopConfig:
             raise ValueError(f"rate_hz must be in [1, 10000], got {self.rate_hz}")
         if not 0.0 <= self.catchup_ms <= 1000.0:
             raise ValueError(f"catchup_ms must be in [0, 1000] ms, got {self.catchup_ms}")
+        if not 0.0 <= self.zoh_max_ms <= 100.0:
+            raise ValueError(f"zoh_max_ms must be in [0, 100] ms, got {self.zoh_max_ms}")
+        if not 0.0 <= self.warn_on_time <= 1.0:
+            raise ValueError(f"warn_on_time must be in [0, 1], got {self.warn_on_time}")
+        if not self.warn_every_s > 0.0:
+            raise ValueError(f"warn_every_s must be > 0 s, got {self.warn_every_s}")
 
     @property
     def period_s(self) -> float:
@@ -45,8 +61,9 @@ class Steppable(Protocol):
     def tick(self) -> None:
         """One control tick: sense, receive, control, send, advance the world by one period."""
 
-    def coast(self, n: int) -> None:
-        """Advance the world by ``n`` periods under the last command (no control, no messages)."""
+    def coast(self, n: int, braked: int = 0) -> None:
+        """Advance the world by ``n`` periods under the last command, then ``braked`` more with
+        the arm braked (no control, no messages)."""
 
 
 class LoopStats:
@@ -63,7 +80,9 @@ class LoopStats:
         self.ticks = 0  # periods the world advanced (control ticks + skipped)
         self.control_ticks = 0
         self.skipped = 0
+        self.braked = 0  # skipped ticks run with the arm braked (the last torque too stale)
         self.overruns = 0  # control ticks that started more than one period after their deadline
+        self.slow_seconds = 0  # seconds in which fewer ticks than warn_on_time were on time
         self.max_lag_ms = 0.0  # simulated time behind wall time once the policy has acted
         self.max_stall_ms = 0.0  # longest lateness found at a tick start (a stall suffered)
         self.wall_s = 0.0
@@ -81,10 +100,12 @@ class LoopStats:
         self._work[self._n_work % self._RESERVOIR] = work_s
         self._n_work += 1
 
-    def record_skip(self, n: int, stall_s: float) -> None:
-        """``n`` periods coasted through after a stall that left the loop ``stall_s`` late."""
+    def record_skip(self, n: int, stall_s: float, braked: int = 0) -> None:
+        """``n`` periods coasted through after a stall that left the loop ``stall_s`` late
+        (``braked`` of them with the arm braked)."""
         self.ticks += n
         self.skipped += n
+        self.braked += braked
         self.max_stall_ms = max(self.max_stall_ms, 1e3 * stall_s)
 
     def work_ms(self) -> np.ndarray:
@@ -98,8 +119,10 @@ class LoopStats:
             "ticks": self.ticks,
             "control_ticks": self.control_ticks,
             "skipped": self.skipped,
+            "braked": self.braked,
             "overruns": self.overruns,
             "on_time_fraction": on_time / self.ticks if self.ticks else 0.0,
+            "slow_seconds": self.slow_seconds,
             "max_lag_ms": self.max_lag_ms,
             "max_stall_ms": self.max_stall_ms,
             "median_tick_ms": float(np.median(work)) if work.size else 0.0,
@@ -122,6 +145,8 @@ class RateLoop:
         self.clock = clock
         self.sleep = sleep
         self.stats = LoopStats(cfg.rate_hz)
+        self._second_late = self._second_n = 0
+        self._warned_at = float("-inf")
         self._t0 = 0.0
         self._k = 0
         self._started = False
@@ -148,14 +173,41 @@ class RateLoop:
         lateness = now - deadline
         if lateness > 1e-3 * self.cfg.catchup_ms:
             n = int(lateness / period)  # whole periods missed; the current one is run below
-            station.coast(n)
-            self.stats.record_skip(n, lateness)
+            zoh = min(n, int(1e-3 * self.cfg.zoh_max_ms / period))
+            station.coast(zoh, n - zoh)
+            self.stats.record_skip(n, lateness, n - zoh)
             self._k += n
             deadline = self._t0 + self._k * period
             lateness = now - deadline
         station.tick()
         self.stats.record(lateness, self.clock() - now, period)
         self._k += 1
+        self._watch(lateness > period)
+
+    def _watch(self, late: bool) -> None:
+        """Count this second's late ticks; warn (rate-limited) when too many were late."""
+        self._second_late += late
+        self._second_n += 1
+        if self._second_n < self.cfg.rate_hz:
+            return
+        on_time = 1.0 - self._second_late / self._second_n
+        self._second_late = self._second_n = 0
+        if on_time < self.cfg.warn_on_time:
+            self.stats.slow_seconds += 1
+            now = self.clock()
+            if now - self._warned_at >= self.cfg.warn_every_s:
+                self._warned_at = now
+                _log.warning(
+                    "the control loop cannot keep up: %.0f%% of the last second's ticks "
+                    "started on time (median tick %.2f ms for a %.2f ms period; %d braked "
+                    "through stalls so far); the machine is too loaded or too slow",
+                    100.0 * on_time,
+                    float(np.median(self.stats.work_ms()[-1000:]))
+                    if self.stats.control_ticks
+                    else 0.0,
+                    1e3 * self.cfg.period_s,
+                    self.stats.braked,
+                )
 
     def run(self, station: Steppable, should_stop: Callable[[], bool]) -> LoopStats:
         """Run until ``should_stop()``; deadlines count from :meth:`start` (called here if it

@@ -102,7 +102,12 @@ class Robot:
     def step(self) -> None:
         self.sim.step(self.tau)
 
-    def coast(self, n: int) -> None:
-        """Advance ``n`` steps under the last command (zero-order hold)."""
+    def coast(self, n: int, braked: int = 0) -> None:
+        """Advance ``n`` steps under the last command (zero-order hold), then ``braked`` steps
+        with the arm braked: gravity and Coriolis compensated (MuJoCo's bias force of the step
+        before), every joint damped, no task force."""
         for _ in range(n):
             self.sim.step(self.tau)
+        d = self.posture.d_brake_nm_s_rad
+        for _ in range(braked):
+            self.sim.brake_step(d)

@@ -202,6 +202,8 @@ class PandaSim:
         d = self.data
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
         self._qfrc_applied, self._qfrc_constraint = d.qfrc_applied, d.qfrc_constraint
+        self._qfrc_bias = d.qfrc_bias
+        self._brake = np.zeros(7)
 
     @property
     def dt(self) -> float:
@@ -229,6 +231,13 @@ class PandaSim:
         np.add(self._qfrc_tool, self._qfrc_friction, out=self._qfrc_applied)
         self._ctrl[:] = tau
         mujoco.mj_step(self.model, self.data)
+
+    def brake_step(self, damping_nm_s_rad: float) -> None:
+        """One step with the arm braked: τ = bias(q, q̇) − d q̇ (gravity and Coriolis
+        compensated, every joint damped), as a robot whose commands stopped."""
+        self._brake[:] = self._qfrc_bias[:7]
+        self._brake -= damping_nm_s_rad * self._qvel[:7]
+        self.step(self._brake)
 
     def _friction(self) -> None:
         """Regularised Coulomb friction of the sponge on the table, f_t = −μ N v_t/√(v_t² + ε²),

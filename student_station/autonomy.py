@@ -1,5 +1,5 @@
 """Autonomy allocation: the level η ∈ [0, 1] from operator intention and learning confidence,
-P1 (18)-(21), pure numpy.
+P1 (18)-(21), pure (state and dt in, η out).
 
 η = 0: the SR follows the TR (the human leads); η = 1: the SR runs the learned skill and the TR
 follows it. η rises while the operator applies little force and the learned reference matches what
@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+from common.jit import kernel
 
 
 @dataclass(frozen=True)
@@ -54,7 +56,7 @@ class AutonomyTerms(NamedTuple):
 
 def intention(f_d: np.ndarray, cfg: AutonomyConfig) -> float:
     """I_h = (‖f_d,s‖ / λ1)³, P1 (20): f_d,s is the operator's force on the TR."""
-    return (_norm(f_d) / cfg.lambda_1) ** 3
+    return _intention(np.asarray(f_d, dtype=float), cfg.lambda_1)
 
 
 def unconfidence(
@@ -67,16 +69,34 @@ def unconfidence(
 ) -> float:
     """I_s, P1 (21): oscillator error (weighted by 1 − η), motion and force tracking errors;
     plus ((1 − η) δΩ/λ_Ω)² for a frequency that has not settled (see ``lambda_omega``)."""
-    a = (1.0 - eta) * _norm(e_m) / cfg.lambda_2
-    b = _norm(x_err) / cfg.lambda_3
-    c = _norm(f_err) / cfg.lambda_4
-    d = (1.0 - eta) * omega_settle / cfg.lambda_omega
-    return float(a * a + b**4 + c**4 + d * d)
+    zero = np.zeros(3)
+    e_m, x_err, f_err = (np.asarray(a, dtype=float) for a in (e_m, x_err, f_err))
+    return _unconfidence(eta, e_m, x_err, zero, f_err, zero, omega_settle, _lambdas(cfg))
 
 
-def _norm(v: np.ndarray) -> float:
-    """Euclidean norm of a short vector (math.hypot: no numpy call overhead)."""
-    return math.hypot(*np.asarray(v, dtype=float).tolist())
+def _lambdas(cfg: AutonomyConfig) -> np.ndarray:
+    return np.array([cfg.lambda_2, cfg.lambda_3, cfg.lambda_4, cfg.lambda_omega])
+
+
+@kernel("f8(in1, f8)")
+def _intention(f_d, lambda_1):
+    return (math.sqrt(f_d[0] ** 2 + f_d[1] ** 2 + f_d[2] ** 2) / lambda_1) ** 3
+
+
+@kernel("f8(f8, in1, in1, in1, in1, in1, f8, f8[::1])")
+def _unconfidence(eta, e_m, x_ref, x, f_ref, f_ext, omega_settle, lambdas):
+    """I_s of P1 (21) (and the frequency term) with x_err = x_ref − x, f_err = f_ref − f_ext;
+    ``lambdas``: λ2, λ3, λ4, λ_Ω."""
+    em = ex = ef = 0.0
+    for i in range(3):
+        em += e_m[i] ** 2
+        ex += (x_ref[i] - x[i]) ** 2
+        ef += (f_ref[i] - f_ext[i]) ** 2
+    a = (1.0 - eta) * math.sqrt(em) / lambdas[0]
+    b = math.sqrt(ex) / lambdas[1]
+    c = math.sqrt(ef) / lambdas[2]
+    d = (1.0 - eta) * omega_settle / lambdas[3]
+    return a * a + b**4 + c**4 + d * d
 
 
 def eta_rate(eta: float, I_h: float, I_s: float, cfg: AutonomyConfig) -> float:
@@ -103,6 +123,7 @@ class AutonomyLaw:
         self.eta = float(cfg.eta0)
         self.terms = AutonomyTerms(self.eta, 0.0, 0.0)
         self._I_s = 0.0  # I_s of the last step not ``stalled``
+        self._lambdas = _lambdas(cfg)
 
     def step(self, f_d, ref, x, f_ext, dt, stalled: bool = False) -> float:
         """One step of (18). ``stalled``: the station has just coasted through a stall, so
@@ -112,12 +133,12 @@ class AutonomyLaw:
         were large, and I_h, the operator's force measured at the teacher, lowers it as ever
         (an operator stepping in is never ignored, however often the station stalls)."""
         cfg = self.cfg
-        I_h = intention(f_d, cfg)
+        I_h = _intention(f_d, cfg.lambda_1)
         if stalled:
             I_s = max(self._I_s, 1.0)
         else:
-            I_s = unconfidence(
-                self.eta, ref.e_m, ref.x_ref - x, ref.f_ref - f_ext, cfg, ref.omega_settle
+            I_s = _unconfidence(
+                self.eta, ref.e_m, ref.x_ref, x, ref.f_ref, f_ext, ref.omega_settle, self._lambdas
             )
         if not (np.isfinite(I_h) and np.isfinite(I_s)):  # never let a bad input move η
             return self.eta

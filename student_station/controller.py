@@ -49,3 +49,17 @@ def command(
         if w < 1.0:
             v += (1.0 - w) * (k_h * (x_hold[i] - x[i]) - d_h * xd[i] - v)
         u[i] = v
+
+
+@kernel("b1(in1, in1, in1, in1, f8)")
+def finite(x_ref, xd_ref, xdd_ref, f_ref, omega):
+    """Whether a reference is finite throughout (a bad one must never reach the controller)."""
+    for i in range(3):
+        if not (
+            np.isfinite(x_ref[i])
+            and np.isfinite(xd_ref[i])
+            and np.isfinite(xdd_ref[i])
+            and np.isfinite(f_ref[i])
+        ):
+            return False
+    return np.isfinite(omega)

@@ -29,7 +29,7 @@ from common.transport import Transport
 from netem.model import Impairment
 from student_station.autonomy import AutonomyLaw
 from student_station.config import StudentConfig
-from student_station.controller import command, gains_vector
+from student_station.controller import command, finite, gains_vector
 from student_station.force_control import ForcePID
 from student_station.learner import Skill
 from student_station.learning import LearnerReference
@@ -181,7 +181,8 @@ class StudentStation(StationClock):
         # nothing is demonstrated while the teacher is away: learning is frozen (η = 1 for it);
         # the reference spans the ticks coasted through too, so the learner keeps real time
         ref = self.reference.step(x, xd, self.f_ext, self.eta if link.present else 1.0, span)
-        if not all(np.isfinite(v).all() for v in ref):  # never let it reach the controller
+        if not finite(ref.x_ref, ref.xd_ref, ref.xdd_ref, ref.f_ref, ref.omega):
+            # never let it reach the controller
             self.bad_references += 1
             ref = self._hold_reference()
         self._ref = ref
@@ -334,8 +335,10 @@ class StudentStation(StationClock):
         zero = np.zeros(3)
         return Reference(self.robot.x.copy(), zero, zero, zero, 0.0)
 
-    def coast(self, n: int) -> None:
-        self.robot.coast(n)
+    def coast(self, n: int, braked: int = 0) -> None:
+        """``n`` ticks missed under the last torque, then ``braked`` with the arm braked."""
+        self.robot.coast(n, braked)
+        n += braked
         self.k += n
         self._coasted += n
         self._stalled_at = self.clock()
@@ -371,13 +374,19 @@ class StudentStation(StationClock):
         age = max(now - teacher.t, 0.0)
         if age > 1e-3 * self.cfg.link.foh_max_ms:
             self._disturbed_at = now
-        e_xy = self.robot.x[:2] - (teacher.x[:2] + age * teacher.xd[:2])
-        e_f = self.f_ext[2] - teacher.f_h[2]
-        sq = np.array([e_xy @ e_xy, e_f * e_f])
-        self._sq_all += sq
+        (x0, x1, _), (t0, t1, _), (v0, v1, _) = (
+            self.robot.x.tolist(),
+            teacher.x.tolist(),
+            teacher.xd.tolist(),
+        )
+        e_xy2 = (x0 - t0 - age * v0) ** 2 + (x1 - t1 - age * v1) ** 2
+        e_f2 = (float(self.f_ext[2]) - float(teacher.f_h[2])) ** 2
+        self._sq_all[0] += e_xy2
+        self._sq_all[1] += e_f2
         self._n_all += 1
         if now - self._disturbed_at > RECOVERY_S:
-            self._sq += sq
+            self._sq[0] += e_xy2
+            self._sq[1] += e_f2
             self._n_sq += 1
 
     # -- reporting ------------------------------------------------------------------------

@@ -201,8 +201,10 @@ class TeacherStation(StationClock):
             return 0.0
         return d * min(abs(float(f_render[2])) / CONTACT_FADE_N, 1.0)
 
-    def coast(self, n: int) -> None:
-        self.robot.coast(n)
+    def coast(self, n: int, braked: int = 0) -> None:
+        """``n`` ticks missed under the last torque, then ``braked`` with the arm braked."""
+        self.robot.coast(n, braked)
+        n += braked
         self.k += n
         self._coasted += n
 

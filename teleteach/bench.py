@@ -5,20 +5,13 @@ Ratios (project against a baseline measured in the same run) are what carry acro
 
 from __future__ import annotations
 
-import itertools
-import json
-import subprocess
-import sys
 import tempfile
 import time
-import uuid
 from pathlib import Path
 
 import numpy as np
 
-from common.loop import LoopConfig, RateLoop
 from common.messages import MessageLimits, Receiver, TeacherState, encode
-from common.netutil import free_tcp_port, loopback_endpoint
 from common.panda import PandaConfig
 from common.robot import Robot
 from common.scenario import Scenario
@@ -26,8 +19,8 @@ from common.sim import SceneConfig
 from common.task_control import PostureConfig
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
-from teleteach.demo import station_command
-from teleteach.runtime import realtime_os, run_inproc
+from teleteach.bench_realtime import deadline_misses, loaded_demo, rtt
+from teleteach.runtime import run_inproc
 
 
 def _stats(samples_us) -> dict:
@@ -36,22 +29,36 @@ def _stats(samples_us) -> dict:
 
 
 def floor_us(n: int = 5000) -> dict:
-    """One MuJoCo step with the sponge pressed on the table plus the Pinocchio terms."""
+    """One MuJoCo step with the sponge pressed on the table plus the Pinocchio terms, as a tick
+    reads them (``Robot.sense`` and ``PandaSim.step``: state in, all terms, the sponge's
+    friction, the step); ``libraries``: the bare library calls alone (``mj_step``,
+    ``computeAllTerms``, the tool frame's placement, Jacobian and acceleration)."""
+    import mujoco
+    import pinocchio as pin
+
     robot = Robot(PandaConfig(), SceneConfig(table=True), PostureConfig(), (0.45, 0.0, 0.205))
     for _ in range(1000):  # press onto the table first
         robot.sense()
         robot.command(np.array([0.0, 0.0, -12.0]) - 60.0 * robot.xd)
         robot.step()
     sim, dyn = robot.sim, robot.dyn
-    out = np.empty(n)
+    m, d, pm, pd, fid = sim.model, sim.data, dyn.model, dyn.data, dyn.frame_id
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    out, bare = np.empty(n), np.empty(n)
     clock = time.perf_counter
     for i in range(n):
         t0 = clock()
-        sim.read(robot.q, robot.dq, robot.tau_contact)
-        dyn.update(robot.q, robot.dq)
+        robot.sense()
         sim.step(robot.tau)
-        out[i] = clock() - t0
-    return _stats(1e6 * out)
+        t1 = clock()
+        mujoco.mj_step(m, d)
+        pin.computeAllTerms(pm, pd, dyn.q, dyn.dq)
+        pin.updateFramePlacement(pm, pd, fid)
+        pin.getFrameJacobian(pm, pd, fid, lwa)
+        pin.getFrameClassicalAcceleration(pm, pd, fid, lwa)
+        t2 = clock()
+        out[i], bare[i] = t1 - t0, t2 - t1
+    return {**_stats(1e6 * out), "libraries": _stats(1e6 * bare)}
 
 
 def stations_inproc(scenario: Scenario, seconds: float) -> dict:
@@ -76,106 +83,6 @@ def stations_inproc(scenario: Scenario, seconds: float) -> dict:
         "breakdown_us": breakdown,  # both stations' medians added: one round of the pair
         "breakdown_by_station_us": sections,
         "inproc_realtime_factor": seconds / run.wall_s,
-    }
-
-
-def rtt(n: int = 2000) -> dict:
-    """Round trip of the project's message path (encode → Zenoh → echo → decode + validate)
-    against a bare Zenoh ping-pong of the same payload size, same QoS, same run."""
-    from teleteach.zenoh_echo import measure_rtt
-
-    limits = MessageLimits(max_age_s=None)
-    receiver = Receiver("teacher", limits)
-    x = np.array([0.45, 0.01, 0.2])
-
-    seq = itertools.count()
-
-    def make(_: int) -> bytes:  # a fresh, valid message each round trip
-        return encode(TeacherState(next(seq), time.time(), x, x, x))
-
-    payload = make(0)
-    bare, project = [], []
-    # Interleaved chunks, with the CPUs kept out of deep idle states as the stations keep them,
-    # so that neither path is measured on a colder machine than the other.
-    with realtime_os(0, low_latency=True):
-        for _ in range(4):
-            bare.append(measure_rtt(loopback_endpoint(free_tcp_port()), payload, n // 4, 100))
-            project.append(
-                measure_rtt(
-                    loopback_endpoint(free_tcp_port()),
-                    payload,
-                    n // 4,
-                    100,
-                    encode=make,
-                    decode=lambda b: receiver.accept(b, time.time()),
-                )
-            )
-    p, b = _stats(np.concatenate(project)), _stats(np.concatenate(bare))
-    if receiver.rejected or receiver.accepted < n:
-        raise RuntimeError(f"RTT bench: the project path rejected messages: {receiver.stats()}")
-    return {
-        "project": p,
-        "bare_zenoh": b,
-        "ratio": p["median"] / b["median"],
-        "payload_bytes": len(payload),
-    }
-
-
-class _Idle:
-    def tick(self) -> None:
-        pass
-
-    def coast(self, n: int) -> None:
-        pass
-
-
-def bare_loop_misses(seconds: float) -> float:
-    """Fraction of late ticks of a no-work 1 kHz loop (run in a child process by the bench)."""
-    loop = RateLoop(LoopConfig())
-    loop.start()
-    end = loop.clock() + seconds
-    with realtime_os(LoopConfig().rt_priority):
-        stats = loop.run(_Idle(), lambda: loop.clock() >= end)
-    return stats.overruns / max(stats.control_ticks, 1)
-
-
-def deadline_misses(scenario_path, seconds: float) -> dict:
-    """Late-tick fraction of the two stations over Zenoh against a pair of bare 1 kHz loops
-    (two processes doing no work), measured one after the other in the same run."""
-    code = f"from teleteach.bench import bare_loop_misses; print(bare_loop_misses({seconds}))"
-    pair = [
-        subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-        for _ in range(2)
-    ]
-    bare = [float(p.communicate()[0].strip().splitlines()[-1]) for p in pair]
-    with tempfile.TemporaryDirectory() as tmp:
-        endpoint, session = loopback_endpoint(free_tcp_port()), f"bench-{uuid.uuid4().hex[:8]}"
-        procs = [
-            subprocess.Popen(
-                station_command(
-                    role,
-                    session,
-                    endpoint,
-                    seconds,
-                    Path(tmp),
-                    scenario_path if role == "teacher" else None,
-                ),
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-            )
-            for role in ("student", "teacher")
-        ]
-        for p in procs:
-            p.wait(timeout=120 + seconds)
-        loops = [
-            json.loads((Path(tmp) / f"{r}.json").read_text())["loop"]
-            for r in ("student", "teacher")
-        ]
-    late = sum(lp["overruns"] + lp["skipped"] for lp in loops)
-    return {
-        "project": late / sum(lp["ticks"] for lp in loops),
-        "bare_loop": float(np.mean(bare)),
-        "station_loops": loops,
     }
 
 
@@ -325,6 +232,7 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         ("stations", lambda: stations_inproc(scenario, 1.0 if quick else 10.0)),
         ("rtt_us", lambda: rtt(200 if quick else 2000)),
         ("deadline_misses", lambda: deadline_misses(scenario_path, 2.0 if quick else 10.0)),
+        ("loaded_demo", lambda: loaded_demo(scenario, scenario_path, 3.0 if quick else None)),
         ("paper_scenario", lambda: paper_scenario(scenario, 2.0 if quick else None)),
         ("dashboard", lambda: dashboard_tick_ratio(scenario, 1.0 if quick else 10.0)),
         ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
@@ -346,4 +254,29 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
             out["netem_vs_decode"] = value
         else:
             out[name] = value
+    out["targets"] = targets(out)
+    return out
+
+
+def targets(b: dict) -> dict:
+    """The real-time budget, as ratios of figures of the same run (absolute µs only for the
+    learner): each ``{value, bound, met}``."""
+    floor, tick = b["floor_us"]["median"], b["station_tick_us"]
+    checks = {
+        "student_tick_over_floor": (tick["student"]["median"] / floor, "<=", 3.0),
+        "teacher_tick_over_floor": (tick["teacher"]["median"] / floor, "<=", 2.0),
+        "student_p99_over_median": (tick["student"]["p99"] / tick["student"]["median"], "<=", 3.0),
+        "teacher_p99_over_median": (tick["teacher"]["p99"] / tick["teacher"]["median"], "<=", 3.0),
+        "learner_mean_us": (b["learner_tick_us"]["mean"], "<=", 20.0),
+        "learner_p99_us": (b["learner_tick_us"]["p99"], "<=", 60.0),
+        "rtt_project_over_bare": (b["rtt_us"]["ratio"], "<=", 1.3),
+        "paper_realtime_factor": (b["paper_scenario"]["realtime_factor"], ">=", 4.0),
+        "dashboard_tick_ratio": (b["dashboard_tick_ratio"], "<=", 1.05),
+    }
+    for role in ("teacher", "student"):
+        checks[f"loaded_demo_on_time_{role}"] = (b["loaded_demo"]["on_time"][role], ">=", 0.97)
+    out = {}
+    for name, (value, op, bound) in checks.items():
+        met = value <= bound if op == "<=" else value >= bound
+        out[name] = {"value": float(value), "bound": f"{op} {bound:g}", "met": bool(met)}
     return out

@@ -93,6 +93,7 @@ def run_demo(
     ``rerun`` is the dashboard mode of both (with ``save:PATH``, each station writes its part
     and they are merged into PATH, one recording)."""
     out.mkdir(parents=True, exist_ok=True)
+    compile_kernels(console)
     endpoint = listen or loopback_endpoint(free_tcp_port())
     duration = scenario.duration_s if duration is None else duration
     procs: dict[str, subprocess.Popen] = {}
@@ -162,6 +163,16 @@ def run_demo(
         results["dashboard"] = str(dashboard)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
+
+
+def compile_kernels(console: Console) -> None:
+    """Load (the first time in an environment: compile) the control kernels here, before the
+    stations start, so that two station processes do not compile them at once."""
+    from common.jit import cache_is_empty
+
+    if cache_is_empty():
+        console.print("demo: compiling the control kernels (once per environment, ~30 s)")
+    import teleteach.runtime  # noqa: F401  (imports every module with kernels)
 
 
 def _start_viewer(rerun: str, console: Console):

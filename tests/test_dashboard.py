@@ -247,3 +247,23 @@ def test_decimation_is_exact_on_average():
     assert sum(dash._due(k, r_s) for k in ticks) == 1000
     assert sum(dash._due(k, r_a) for k in ticks) == 300
     assert all(dash._due(k, dash._every(DT, 5000.0)) for k in range(10))
+
+
+def test_a_station_logging_to_a_stalled_dashboard_never_blocks():
+    """The logger only writes to the worker's pipe: a pipe nobody reads fills, and then frames
+    are dropped and counted, every call returning at once."""
+    import os
+
+    from common.dashboard_worker import RemoteLogger
+
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    try:
+        lg = RemoteLogger(write_fd, "student", dash.parse_mode("save:x.rrd"), DT)
+        values = {name: 1.0 for name in lg.scalar_paths}
+        for k in range(20_000):  # a blocking write would hang here: nobody reads
+            lg.scalars(k * DT, None, values)
+        assert lg.dropped > 0 and lg.sent + lg.dropped == 20_000
+    finally:
+        os.close(read_fd)
+        os.close(write_fd)

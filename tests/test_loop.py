@@ -27,14 +27,16 @@ class Station:
         self.work_s = work_s
         self.ticks = 0
         self.coasted = 0
+        self.braked = 0
         self.stall_at: dict[int, float] = {}
 
     def tick(self) -> None:
         self.clock.now += self.stall_at.pop(self.ticks, 0.0) + self.work_s
         self.ticks += 1
 
-    def coast(self, n: int) -> None:
+    def coast(self, n: int, braked: int = 0) -> None:
         self.coasted += n
+        self.braked += braked
 
 
 def make(rate=1000.0, catchup_ms=10.0, work_s=200e-6):
@@ -77,7 +79,9 @@ def test_long_stalls_skip_control_ticks_and_keep_simulated_time_on_wall_time():
     for _ in range(900):
         loop.run_once(station)
     s = loop.stats
-    assert station.coasted == s.skipped > 50  # the world advanced under the last command
+    # the world advanced through the stall: 5 ms under the last command, then braked
+    assert station.coasted + station.braked == s.skipped > 50
+    assert station.coasted == 5 and station.braked == s.braked == s.skipped - 5
     assert s.ticks == s.control_ticks + s.skipped
     # simulated time (ticks) equals the elapsed wall time: nothing lags behind afterwards
     assert loop.sim_time_s == pytest.approx(clock.now - t0, abs=2e-3)
@@ -104,3 +108,25 @@ def test_restart_stats_counts_only_from_then_on():
 def test_bad_loop_config_is_refused(kw):
     with pytest.raises(ValueError):
         LoopConfig(**kw)
+
+
+def test_a_loop_that_cannot_keep_up_says_so(caplog):
+    clock, loop, station = make(work_s=1.3e-3)  # every tick takes longer than its period
+    loop.start()
+    with caplog.at_level("WARNING", logger="teleteach.loop"):
+        for _ in range(3000):
+            loop.run_once(station)
+    assert loop.stats.summary()["slow_seconds"] >= 2
+    warnings = [r for r in caplog.records if "cannot keep up" in r.getMessage()]
+    assert len(warnings) == 1  # said once, not every second (warn_every_s = 10 s)
+    assert "started on time" in warnings[0].getMessage()
+
+
+def test_a_loop_on_time_never_warns(caplog):
+    clock, loop, station = make(work_s=0.3e-3)
+    loop.start()
+    with caplog.at_level("WARNING", logger="teleteach.loop"):
+        for _ in range(3000):
+            loop.run_once(station)
+    assert loop.stats.summary()["slow_seconds"] == 0
+    assert not [r for r in caplog.records if "cannot keep up" in r.getMessage()]
