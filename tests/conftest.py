@@ -1,10 +1,23 @@
 """Shared fixtures: the Panda models are built once per test session (setup, not under test),
-and the two in-process runs of the whole paper scenario, side by side."""
+the two in-process runs of the whole paper scenario, side by side, and the whole paper scenario
+over Zenoh, in the background.
+
+The Zenoh run (``teleteach demo``, 225 s of real time) starts as soon as the tests are collected,
+and the in-process tests run beside it at a lower CPU priority (the two stations use about 40%
+of two cores; the rest would idle for four minutes). Every other real-time test (marked
+``integration``) runs after it, alone on the machine, and the in-process tests come first.
+"""
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
 from concurrent.futures import ProcessPoolExecutor, wait
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -51,3 +64,76 @@ def paper_runs(tmp_path_factory):
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+BACKGROUND_DEMO = "tests/test_paper_zenoh.py::test_teleteach_demo_learns_all_five_skills_over_zenoh"
+_DEMO = pytest.StashKey[dict]()
+_NICE = 10  # the in-process tests' niceness while the background demo runs
+
+
+def _real_time(item: pytest.Item) -> bool:
+    return item.get_closest_marker("integration") is not None
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """In-process tests first, then the real-time ones, the background demo's first."""
+    items.sort(key=lambda it: (_real_time(it), it.nodeid != BACKGROUND_DEMO))
+
+
+def pytest_collection_finish(session):
+    if not any(item.nodeid == BACKGROUND_DEMO for item in session.items):
+        return
+    root = Path(tempfile.mkdtemp(prefix="teleteach-demo-"))
+    out = root / "demo"
+    stdout, stderr = (root / "stdout.txt").open("w"), (root / "stderr.txt").open("w")
+    cmd = [sys.executable, "-m", "teleteach", "demo", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=stdout, stderr=stderr, text=True)
+    session.config.stash[_DEMO] = {
+        "proc": proc,
+        "root": root,
+        "out": out,
+        "files": (stdout, stderr),
+    }
+    os.nice(_NICE)  # from here on, this process and its children yield to the demo's
+
+
+def pytest_sessionfinish(session):
+    demo = session.config.stash.get(_DEMO, None)
+    if demo is None:
+        return
+    if demo["proc"].poll() is None:
+        demo["proc"].kill()
+    demo["proc"].wait()
+    for f in demo["files"]:
+        f.close()
+    shutil.rmtree(demo["root"], ignore_errors=True)
+
+
+def _wait_for_demo(config, timeout_s: float = 600.0) -> dict | None:
+    demo = config.stash.get(_DEMO, None)
+    if demo is not None and "returncode" not in demo:
+        demo["returncode"] = demo["proc"].wait(timeout=timeout_s)
+        for f in demo["files"]:
+            f.flush()
+    return demo
+
+
+@pytest.fixture
+def background_demo(request) -> dict:
+    """The background ``teleteach demo`` once it has ended: ``returncode``, ``out`` (its
+    ``--out``), ``stdout`` and ``stderr``."""
+    demo = _wait_for_demo(request.config)
+    if demo is None:
+        pytest.fail("the background demo starts only when its test is collected")
+    return {
+        **demo,
+        "stdout": (demo["root"] / "stdout.txt").read_text(),
+        "stderr": (demo["root"] / "stderr.txt").read_text(),
+    }
+
+
+@pytest.fixture(autouse=True)
+def _real_time_tests_run_alone(request):
+    """A real-time test starts only once the background demo has ended."""
+    if _real_time(request.node) and request.node.nodeid != BACKGROUND_DEMO:
+        _wait_for_demo(request.config)

@@ -143,9 +143,11 @@ def test_experiment_writes_results_per_run_and_a_summary(tmp_path):
 
 
 def test_experiment_refuses_an_unknown_transport(tmp_path):
-    result = run_cli("experiment", "--transport", "carrier-pigeon", "--out", str(tmp_path))
-    assert result.returncode == 2
-    assert "inproc or zenoh" in result.stderr
+    result = runner.invoke(
+        app, ["experiment", "--transport", "carrier-pigeon", "--out", str(tmp_path)]
+    )
+    assert result.exit_code == 2
+    assert "inproc or zenoh" in result.output
 
 
 def test_experiment_sweeps_profiles_and_tdpa_in_parallel_and_resumes(tmp_path):
@@ -204,16 +206,18 @@ def test_experiment_sweeps_profiles_and_tdpa_in_parallel_and_resumes(tmp_path):
 )
 def test_bad_netem_specs_are_refused_naming_the_field(tmp_path, spec, field):
     for cmd in (("experiment", "--out", str(tmp_path)), ("demo", "--out", str(tmp_path / "d"))):
-        result = run_cli(*cmd, "--netem", spec, "--duration", "1")
-        assert result.returncode == 2, (cmd, result.stderr)
-        assert "error:" in result.stderr and field in result.stderr
+        result = runner.invoke(app, [*cmd, "--netem", spec, "--duration", "1"])
+        assert result.exit_code == 2, (cmd, result.output)
+        assert "error:" in result.output and field in result.output
 
 
 @pytest.mark.parametrize("mode", ["bogus", "save:", "save:run.txt"])
 def test_bad_rerun_modes_are_refused(tmp_path, mode):
-    result = run_cli("demo", "--out", str(tmp_path / "d"), "--duration", "1", "--rerun", mode)
-    assert result.returncode == 2, result.stderr
-    assert "--rerun" in result.stderr
+    result = runner.invoke(
+        app, ["demo", "--out", str(tmp_path / "d"), "--duration", "1", "--rerun", mode]
+    )
+    assert result.exit_code == 2, result.output
+    assert "--rerun" in result.output
 
 
 def test_experiment_logs_each_run_to_a_dashboard_beside_its_results(tmp_path):

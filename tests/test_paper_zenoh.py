@@ -4,23 +4,17 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
-def test_teleteach_demo_learns_all_five_skills_over_zenoh(tmp_path):
-    out = tmp_path / "demo"
-    result = subprocess.run(
-        [sys.executable, "-m", "teleteach", "demo", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert result.returncode == 0, result.stderr[-2000:] + result.stdout[-2000:]
+def test_teleteach_demo_learns_all_five_skills_over_zenoh(background_demo):
+    # ``teleteach demo`` as a user runs it, started in the background when the tests were
+    # collected (tests/conftest.py), beside the in-process tests running at a lower priority
+    out, stdout = background_demo["out"], background_demo["stdout"]
+    assert background_demo["returncode"] == 0, background_demo["stderr"][-2000:] + stdout[-2000:]
     results = json.loads((out / "results.json").read_text())
     assert results["transport"] == "zenoh" and results["sim_s"] >= 224.0
     rows = [
@@ -38,4 +32,4 @@ def test_teleteach_demo_learns_all_five_skills_over_zenoh(tmp_path):
     names = {p.name.split("-t")[0] for p in (out / "skills").glob("*.msgpack")}
     assert names == {"S1", "S2", "S3", "S4", "S5"}  # the student process saved each one
     assert not results["passivity"]["diverged"]
-    assert "cycles" in result.stdout  # the per-skill table
+    assert "cycles" in stdout  # the per-skill table
