@@ -16,8 +16,28 @@ from common.sim import PandaSim, SceneConfig
 from common.task_control import R_TOOL_DOWN, PostureConfig, Torque, task_torque
 
 
-@kernel("void(f8[:, ::1], f8[::1], f8[::1], f8[:, ::1], f8[::1], f8[::1], f8[:, ::1])")
-def _contact_force(J, tau_c, out, JJt, b, w, L):
+class SensorNoise:
+    """Gaussian noise of a 3-axis sensor, one sample a tick, drawn ``block`` samples at a time
+    from ``rng`` (the same stream as one draw per tick)."""
+
+    def __init__(self, std: float, rng: np.random.Generator, block: int = 1024) -> None:
+        self.std, self.rng, self.block = std, rng, block
+        self._rows = np.empty((0, 3))
+        self._i = 0
+
+    def sample(self) -> np.ndarray:
+        if self._i == len(self._rows):
+            self._rows = self.rng.normal(0.0, self.std, (self.block, 3))
+            self._i = 0
+        self._i += 1
+        return self._rows[self._i - 1]
+
+
+_NO_NOISE = np.zeros(3)
+
+
+@kernel("void(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[:, ::1], f8[::1], f8[::1], f8[:, ::1])")
+def _contact_force(J, tau_c, noise, out, JJt, b, w, L):
     """out = −[(J Jᵀ)⁻¹ J τ_c]_{0:3}: the tool's force on its environment from the contact
     torques (the wrench on the robot whose joint torques they are, reversed)."""
     for i in range(6):
@@ -33,7 +53,7 @@ def _contact_force(J, tau_c, out, JJt, b, w, L):
             JJt[j, i] = s
     spd_solve(JJt, b, w, L)
     for i in range(3):
-        out[i] = -w[i]
+        out[i] = noise[i] - w[i]
 
 
 class Robot:
@@ -80,11 +100,15 @@ class Robot:
         self.sim.read(self.q, self.dq, self.tau_contact)
         self.dyn.update(self.q, self.dq)
 
-    def contact_force(self) -> np.ndarray:
+    def contact_force(self, noise: np.ndarray | None = None) -> np.ndarray:
         """Force the tool applies to its environment (N, base frame), estimated from the joint
-        torques the contacts produce, as a Panda estimates it: f = −[(J Jᵀ)⁻¹ J τ_c]_{0:3}."""
+        torques the contacts produce, as a Panda estimates it: f = −[(J Jᵀ)⁻¹ J τ_c]_{0:3},
+        plus the sensor's ``noise`` (3,) if given."""
         out = np.empty(3)
-        _contact_force(self.dyn.J, self.tau_contact, out, self._JJt, self._b6, self._w6, self._L6)
+        n = _NO_NOISE if noise is None else noise
+        _contact_force(
+            self.dyn.J, self.tau_contact, n, out, self._JJt, self._b6, self._w6, self._L6
+        )
         return out
 
     def command(self, f_task: np.ndarray, moment: np.ndarray | None = None) -> Torque:

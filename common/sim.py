@@ -29,24 +29,38 @@ from common.panda import (
 _TABLE_HALF_M = (0.35, 0.5, 0.02)
 
 
-@kernel("f8(i4[:, :], i4[:], f8[:], f8[:, :], i8, f8[::1])")
-def pad_normal_force(geom, efc_address, efc_force, pos, pad_geom, point):
-    """Total normal force (N) of the contacts of geom ``pad_geom``, and in ``point`` their
-    force-weighted mean position (unchanged when the total is not positive)."""
+@kernel("b1(i4[:, :], i4[:], f8[:], f8[:, :], i8, f8[::1], f8, f8, f8[::1], f8[::1], f8[::1])")
+def pad_friction(geom, efc_address, efc_force, pos, pad_geom, vel6, mu, eps2, point, f, qfrc):
+    """Regularised Coulomb friction of the pad, f_t = −μ N v_t/√(v_t² + ε²), into ``f``, at
+    ``point`` (the contacts' force-weighted mean position), ``qfrc`` zeroed for it; N is the
+    total normal force of the contacts of geom ``pad_geom``, ``vel6`` the pad's velocity
+    (angular, linear). False (nothing written) when the pad presses on nothing."""
     total = 0.0
     px = py = pz = 0.0
     for i in range(geom.shape[0]):
         if geom[i, 0] == pad_geom or geom[i, 1] == pad_geom:
-            f = efc_force[efc_address[i]]
-            total += f
-            px += f * pos[i, 0]
-            py += f * pos[i, 1]
-            pz += f * pos[i, 2]
-    if total > 0.0:
-        point[0] = px / total
-        point[1] = py / total
-        point[2] = pz / total
-    return total
+            n = efc_force[efc_address[i]]
+            total += n
+            px += n * pos[i, 0]
+            py += n * pos[i, 1]
+            pz += n * pos[i, 2]
+    if not total > 0.0:
+        return False
+    point[0], point[1], point[2] = px / total, py / total, pz / total
+    vx, vy = vel6[3], vel6[4]
+    scale = -mu * total / math.sqrt(vx * vx + vy * vy + eps2)
+    f[0], f[1], f[2] = scale * vx, scale * vy, 0.0
+    qfrc[:] = 0.0
+    return True
+
+
+@kernel("void(f8[:], f8[:], f8[:], f8[:], f8[::1], f8[::1], f8[::1])")
+def read_state(qpos, qvel, qfrc_constraint, qfrc_friction, q_out, dq_out, tau_c_out):
+    """Joint positions, velocities and the contacts' joint torques (normal and friction)."""
+    for j in range(q_out.shape[0]):
+        q_out[j] = qpos[j]
+        dq_out[j] = qvel[j]
+        tau_c_out[j] = qfrc_constraint[j] + qfrc_friction[j]
 
 
 @dataclass(frozen=True)
@@ -198,6 +212,7 @@ class PandaSim:
         self._pad_geom = self.model.geom("sponge").id
         self._eps2 = scene.friction_v_eps_m_s**2
         self._point = np.zeros(3)
+        self._friction_on = False
         # views into MjData's fixed-size buffers (they never move; the efc_* arrays do)
         d = self.data
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
@@ -221,9 +236,15 @@ class PandaSim:
     def read(self, q_out: np.ndarray, dq_out: np.ndarray, tau_contact_out: np.ndarray) -> None:
         """Copy joint positions, velocities and the joint torques the contacts (normal and
         friction) produce into caller buffers."""
-        q_out[:] = self._qpos[:7]
-        dq_out[:] = self._qvel[:7]
-        np.add(self._qfrc_constraint[:7], self._qfrc_friction[:7], out=tau_contact_out)
+        read_state(
+            self._qpos,
+            self._qvel,
+            self._qfrc_constraint,
+            self._qfrc_friction,
+            q_out,
+            dq_out,
+            tau_contact_out,
+        )
 
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques (clamped by the motors' ranges) and advance one timestep."""
@@ -244,34 +265,31 @@ class PandaSim:
         from the normal forces of the last step. (MuJoCo's own friction cone makes a light,
         sprung pad chatter in and out of contact while it slides.)"""
         d = self.data
-        n_total = 0.0
+        on = False
         if d.ncon > 0 and self.scene.friction != 0.0:
             con = d.contact
-            n_total = pad_normal_force(
-                con.geom, con.efc_address, d.efc_force, con.pos, self._pad_geom, self._point
+            mujoco.mj_objectVelocity(
+                self.model, d, mujoco.mjtObj.mjOBJ_BODY, self._pad_body, self._vel6, 0
             )
-        if n_total <= 0.0:
-            if self._f_friction.any():
-                self._f_friction[:] = 0.0
-                self._qfrc_friction[:] = 0.0
-            return
-        mujoco.mj_objectVelocity(
-            self.model, d, mujoco.mjtObj.mjOBJ_BODY, self._pad_body, self._vel6, 0
-        )
-        vx, vy = self._vel6[3], self._vel6[4]
-        scale = -self.scene.friction * n_total / math.sqrt(vx * vx + vy * vy + self._eps2)
-        self._f_friction[0] = scale * vx
-        self._f_friction[1] = scale * vy
-        self._qfrc_friction[:] = 0.0
-        mujoco.mj_applyFT(
-            self.model,
-            d,
-            self._f_friction,
-            self._zero3,
-            self._point,
-            self._pad_body,
-            self._qfrc_friction,
-        )
+            on = pad_friction(
+                con.geom, con.efc_address, d.efc_force, con.pos, self._pad_geom, self._vel6,
+                self.scene.friction, self._eps2, self._point, self._f_friction,
+                self._qfrc_friction,
+            )  # fmt: skip
+        if on:
+            mujoco.mj_applyFT(
+                self.model,
+                d,
+                self._f_friction,
+                self._zero3,
+                self._point,
+                self._pad_body,
+                self._qfrc_friction,
+            )
+        elif self._friction_on:
+            self._f_friction[:] = 0.0
+            self._qfrc_friction[:] = 0.0
+        self._friction_on = on
 
     def set_tool_force(self, f: np.ndarray) -> None:
         """Apply force ``f`` (3,) at the tool point (the operator's hand), held until changed."""

@@ -152,6 +152,10 @@ class PeerLink:
         its differenced acceleration is noise). To first order only, a periodic motion at ω
         comes out (ωτ)²/2 too large, and the delayed velocity in a PD acts as an extra
         stiffness D τ ω²: 2-3% of a line's amplitude at 50 ms, which the student learns."""
+        x_p, xd_p = self._predict(msg, max_s)
+        return np.array(x_p), np.array(xd_p)
+
+    def _predict(self, msg: Message, max_s: float) -> tuple[list[float], list[float]]:
         if not self.predicts:
             raise RuntimeError("PeerLink.predicted needs a link made with predicts=True")
         tau = min(max(self.clock() - msg.t, 0.0), max_s)
@@ -163,24 +167,46 @@ class PeerLink:
             x[1] + tau * xd[1] + half * a[1],
             x[2] + tau * xd[2],
         ]
-        xd_p = [xd[0] + tau * a[0], xd[1] + tau * a[1], xd[2]]
-        return np.array(x_p), np.array(xd_p)
+        return x_p, [xd[0] + tau * a[0], xd[1] + tau * a[1], xd[2]]
 
-    def held(self, msg: Message, field: str) -> np.ndarray:
-        """Any vector field of the peer's last message carried forward to now at the rate seen
-        between its last two messages (first-order hold, at most ``foh_max_ms`` and at most
-        the gap between those two messages)."""
-        value = getattr(msg, field)
+    def _foh(self, msg: Message) -> float:
+        """How far to carry ``msg``'s fields forward along the change from the message before
+        it, as a fraction of that change: age/gap, the age at most ``foh_max_ms`` and at most
+        the gap between the two (0 when there is no previous message to take a rate from)."""
         prev = self.previous
         if prev is None or msg is not self.last or msg.t <= prev.t:
-            return value
+            return 0.0
         # never further ahead than the gap between those two: a step (the operator letting go)
         # carried forward over a 5 ms hold would overshoot five times
         gap = msg.t - prev.t
-        age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s, gap)
-        if age == 0.0:
+        return min(max(self.clock() - msg.t, 0.0), self._foh_max_s, gap) / gap
+
+    def held(self, msg: Message, field: str) -> np.ndarray:
+        """Any vector field of the peer's last message carried forward to now at the rate seen
+        between its last two messages (first-order hold, :meth:`_foh`)."""
+        value = getattr(msg, field)
+        k = self._foh(msg)
+        if k == 0.0:
             return value
-        return value + (age / gap) * (value - getattr(prev, field))
+        return value + k * (value - getattr(self.previous, field))
+
+    def teleop_target(
+        self, msg: Message, max_s: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The teacher's position, velocity and the operator's force for P1 (8), now: x-y and
+        their rates :meth:`predicted` over the delay (at most ``max_s``), the normal over the
+        first-order hold only (the contact's own loop stays as it is: position by
+        :meth:`held_position`, velocity and force by :meth:`held`)."""
+        x_d, xd_d = self._predict(msg, max_s)
+        age = min(max(self.clock() - msg.t, 0.0), self._foh_max_s)
+        x_d[2] = float(msg.x[2]) + age * float(msg.xd[2])
+        k = self._foh(msg)
+        f_d = msg.f_h
+        if k != 0.0:
+            prev = self.previous
+            xd_d[2] += k * (xd_d[2] - float(prev.xd[2]))
+            f_d = f_d + k * (f_d - prev.f_h)
+        return np.array(x_d), np.array(xd_d), f_d
 
     def publish(self, make: Callable[[int, float], Message]) -> None:
         self.transport.publish(encode(make(self.seq, self.clock())))

@@ -16,13 +16,18 @@ class LearnerReference:
         self.learner = SkillLearner(cfg, dt)
         if skill is not None:
             self.learner.load(skill)
-        self.last = None
 
     def step(
         self, x: np.ndarray, xd: np.ndarray, f_ext: np.ndarray, eta: float, dt: float
     ) -> Reference:
-        out = self.learner.step(x, f_ext, eta, dt)
-        self.last = out
+        lr = self.learner
+        lr.advance(x, f_ext, eta, dt)
         return Reference(
-            out.x_ref, out.xd_ref, out.xdd_ref, out.f_ref, out.Omega, out.e_m, out.omega_settle
+            lr.x_ref.copy(),
+            lr.xd_ref.copy(),
+            lr.xdd_ref.copy(),
+            lr.f_ref.copy(),
+            lr.Omega,
+            lr.afo.err[:3].copy(),
+            abs(lr.Omega - lr.Omega_before) / lr.Omega,
         )

@@ -21,7 +21,7 @@ import numpy as np
 from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.passivity import StudentPassivity
-from common.robot import Robot
+from common.robot import Robot, SensorNoise
 from common.station_base import Divergence, PeerLink, StationClock, rms
 from common.task_control import InertiaShaper, hold_force, inertial_wrench
 from common.trace import Trace
@@ -118,6 +118,7 @@ class StudentStation(StationClock):
         self.skills_saved = 0
         self.t_first_seen: float | None = None  # clock time the teacher first appeared
         self.rng = np.random.default_rng(cfg.sensing.seed)
+        self.noise = SensorNoise(cfg.sensing.force_noise_n, self.rng)
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(cfg.start_xyz))
         self.f_ext = np.zeros(3)
@@ -163,7 +164,7 @@ class StudentStation(StationClock):
         robot, link, timer = self.robot, self.link, self.timer
         timer.start()
         robot.sense()
-        self.f_ext = robot.contact_force() + self.rng.normal(0.0, self.cfg.sensing.force_noise_n, 3)
+        self.f_ext = robot.contact_force(self.noise.sample())
         timer.lap(DYNAMICS)
         event = link.poll()
         timer.lap(MESSAGING)
@@ -282,13 +283,9 @@ class StudentStation(StationClock):
         coupling ramps in (η is not moved until it has: the state is not yet the controller's)."""
         robot, link, cfg, dt = self.robot, self.link, self.cfg, self.dt
         x, xd = robot.x, robot.xd
-        f_d = link.held(teacher, "f_h")  # the operator's force on the TR, f_d,s
-        # the teacher's position and velocity: in the table's plane predicted over the link's
-        # delay, along its normal over the first-order hold only (the contact's loop stays as
-        # it is)
-        x_d, xd_d = link.predicted(teacher, cfg.motion_prediction_s)
-        x_d[2] = link.held_position(teacher)[2]
-        xd_d[2] = link.held(teacher, "xd")[2]
+        # the teacher's position and velocity (in the table's plane predicted over the link's
+        # delay) and the operator's force on the TR, f_d,s
+        x_d, xd_d, f_d = link.teleop_target(teacher, cfg.motion_prediction_s)
         # the velocity and force through the passivity controllers (TDPA: the prediction is
         # inside the channel they observe); the admittance controller's drift is carried in
         # the position reference

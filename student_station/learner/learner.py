@@ -128,6 +128,12 @@ class SkillLearner:
         skipped sample otherwise shortens the learner's clock: a station that misses 4% of
         its ticks learns an Ω 4% high. A gap over ``MAX_FILL_S``, or one before the first
         sample, is not filled: the learner goes on as though it had not happened."""
+        self.advance(x, f, eta, dt)
+        return self._output()
+
+    def advance(self, x: np.ndarray, f: np.ndarray, eta: float, dt: float) -> None:
+        """:meth:`step` without building its output: the reference is in ``x_ref``,
+        ``xd_ref``, ``xdd_ref``, ``f_ref`` and ``Omega`` until the next call."""
         n = int(round(dt / self.dt))
         if n > 1:
             if self.x_ref is not None and dt <= MAX_FILL_S:
@@ -142,7 +148,6 @@ class SkillLearner:
                 dt = self.dt
         self._sample(x, f, eta)
         self._advance(dt)
-        return self._output()
 
     def _sample(self, x: np.ndarray, f: np.ndarray, eta: float) -> None:
         if self.x_ref is None:
@@ -184,15 +189,12 @@ class SkillLearner:
     def _advance(self, dt: float) -> None:
         """ṡ = Ω; the DMP (9) and the force profile at the current phase."""
         self.s += self.Omega * dt
-        b = self.basis
-        basis(self.s, b.c, b.h, self._psi)
-        forcing(self.rls.W, self._psi, b.r, self._gamma)
-        g, dmp = self.afo.alpha[:N_MOTION, 0], self.cfg.dmp
-        dmp_step(
-            self.x_ref, self.xd_ref, self.xdd_ref, g, self._gamma[:N_MOTION], self.Omega,
-            dmp.alpha_x, dmp.beta_x, dt,
+        b, dmp = self.basis, self.cfg.dmp
+        play(
+            self.s, self.Omega, dt, b.c, b.h, b.r, self.rls.W, self.afo.alpha[:N_MOTION, 0],
+            dmp.alpha_x, dmp.beta_x, self.x_ref, self.xd_ref, self.xdd_ref, self.f_ref,
+            self._psi, self._gamma,
         )  # fmt: skip
-        self.f_ref[:] = self._gamma[N_MOTION:]
 
     def _output(self) -> LearnerOutput:
         Omega = self.Omega
@@ -260,6 +262,21 @@ class SkillLearner:
             xd0=self.xd_ref.copy(),
             dmp=self.cfg.dmp,
         )
+
+
+@kernel(
+    "void(f8, f8, f8, f8[::1], f8, f8, f8[:, ::1], f8[:], f8, f8, f8[::1], f8[::1], f8[::1],"
+    " f8[::1], f8[::1], f8[::1])"
+)
+def play(s, Omega, dt, c, h, r, W, g, alpha_x, beta_x, x, xd, xdd, f_ref, psi, gamma):
+    """The reference at phase ``s``: γ = forcing of the weights W (P1 (11)-(12)), one step of
+    the DMP (9) on its motion rows, f_ref = its force rows (P1 (17))."""
+    n_m = x.shape[0]
+    basis(s, c, h, psi)
+    forcing(W, psi, r, gamma)
+    dmp_step(x, xd, xdd, g, gamma[:n_m], Omega, alpha_x, beta_x, dt)
+    for i in range(f_ref.shape[0]):
+        f_ref[i] = gamma[n_m + i]
 
 
 @kernel("void(f8[:], f8[:], f8[::1], f8[::1])")
