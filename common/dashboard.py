@@ -722,15 +722,15 @@ class StationLogger:
         self,
         t_sim: float,
         t_wall: float | None,
-        values: Mapping[str, float] | np.ndarray,
+        values: Mapping[str, float] | Sequence[float] | np.ndarray,
     ) -> None:
         """Buffer one row: ``values`` by name (a subset of ``scalar_paths``; the others are not
-        logged in this row), or an array in ``scalar_paths`` order (NaN = not logged).
+        logged in this row), or every value in ``scalar_paths`` order (NaN = not logged).
         ``t_wall`` in seconds since the epoch (None: now)."""
         if self.stream is None:
             return
         i = self._n_s
-        if isinstance(values, np.ndarray):
+        if not isinstance(values, Mapping):
             self._s_val[:, i] = values
         else:
             col = self._col

@@ -26,7 +26,7 @@ import struct
 import subprocess
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -38,7 +38,7 @@ _PIPE_BYTES = 1 << 20  # asked of the kernel for the pipe (F_SETPIPE_SZ)
 _MAX_FRAME = select.PIPE_BUF  # a frame this long is written whole or not at all
 MAX_DMP_POINTS = (_MAX_FRAME - _HEAD.size) // 8  # x-y float32 pairs in one frame
 _NICE = 10  # the worker's niceness: the stations come first
-_POLL_S = 0.02  # how often the worker reads the pipe
+_POLL_S = 0.05  # how often the worker reads the pipe (a 1 MiB pipe holds about 40 s)
 
 
 class RemoteLogger:
@@ -63,12 +63,19 @@ class RemoteLogger:
     def due_spatial(self, k: int) -> bool:
         return self._fd >= 0 and _due(k, self._r_spatial)
 
-    def scalars(self, t_sim: float, t_wall: float | None, values: Mapping[str, float]) -> None:
+    def scalars(
+        self, t_sim: float, t_wall: float | None, values: Mapping[str, float] | Sequence[float]
+    ) -> None:
+        """One row: by name (the others not logged in it), or every value in ``scalar_paths``
+        order (NaN: not logged)."""
         row = self._row
-        row.fill(np.nan)
-        col = self._col
-        for name, v in values.items():
-            row[col[name]] = v
+        if isinstance(values, Mapping):
+            row.fill(np.nan)
+            col = self._col
+            for name, v in values.items():
+                row[col[name]] = v
+        else:
+            row[:] = values
         self._write(b"s", t_sim, t_wall, row.tobytes())
 
     def arm(self, t_sim, t_wall, link_positions, contact_point=None, contact_force=None) -> None:

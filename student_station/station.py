@@ -239,34 +239,19 @@ class StudentStation(StationClock):
         """The dashboard's signals (SPEC §10) at its rates; one x-y strip per period of Ω."""
         k, t = self.k, self.sim_time()
         if log.due_scalar(k):
+            nan = float("nan")
+            om = [nan, nan, nan]  # an oscillator's ω only while it follows a moving axis
             learner = getattr(self.reference, "learner", None)
-            om = np.full(3, np.nan)  # an oscillator's ω only while it follows a moving axis
             if learner is not None:
-                active = learner.active[:3]
-                om[active] = learner.omega_bar[:3][active]
+                for i in range(3):
+                    if learner.active[i]:
+                        om[i] = float(learner.omega_bar[i])
             delay = self.link.delay_s
-            log.scalars(
-                t,
-                None,
-                {
-                    "position/x": x[0],
-                    "position/y": x[1],
-                    "position/z": x[2],
-                    "reference/x": ref.x_ref[0],
-                    "reference/y": ref.x_ref[1],
-                    "reference/z": ref.x_ref[2],
-                    "force/fz": self.f_ext[2],
-                    "force/fz_ref": ref.f_ref[2],
-                    "frequency/omega": ref.omega,
-                    "frequency/x": om[0],
-                    "frequency/y": om[1],
-                    "frequency/z": om[2],
-                    "eta": self.eta,
-                    "network/delay_ms": np.nan if delay is None else 1e3 * delay,
-                    "network/lost": float(self.link.gaps),
-                    "tdpa/observed_j": self.tdpa.port.observed_j,
-                },
-            )
+            # in the order of common.dashboard.STUDENT_SCALARS
+            row = [*x.tolist(), *ref.x_ref.tolist(), float(self.f_ext[2]), float(ref.f_ref[2])]
+            row += [ref.omega, *om, self.eta, nan if delay is None else 1e3 * delay]
+            row += [float(self.link.gaps), self.tdpa.port.observed_j]
+            log.scalars(t, None, row)
             if ref.omega > 0.0:  # the learned DMP's x-y, one strip per cycle (P1 Fig. 4 f-j)
                 self._cycle.append(ref.x_ref[:2].copy())
                 self._cycle_phase += ref.omega * (t - self._cycle_t)

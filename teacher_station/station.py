@@ -177,17 +177,10 @@ class TeacherStation(StationClock):
         k, t = self.k, self.sim_time()
         if log.due_scalar(k):
             delay = self.link.delay_s
-            log.scalars(
-                t,
-                None,
-                {
-                    "render/fz": f_remote[2],
-                    "operator_force": float(np.sqrt(f_h @ f_h)),
-                    "network/delay_ms": np.nan if delay is None else 1e3 * delay,
-                    "network/lost": float(self.link.gaps),
-                    "tdpa/observed_j": self.tdpa.port.observed_j,
-                },
-            )
+            # in the order of common.dashboard.TEACHER_SCALARS
+            row = [float(f_remote[2]), float(np.sqrt(f_h @ f_h))]
+            row += [np.nan if delay is None else 1e3 * delay, float(self.link.gaps)]
+            log.scalars(t, None, [*row, self.tdpa.port.observed_j])
         if log.due_spatial(k):
             log.arm(t, None, self.robot.dyn.skeleton(), x, f_remote)
 

@@ -106,29 +106,30 @@ def paper_scenario(scenario: Scenario, seconds: float | None) -> dict:
     }
 
 
-def dashboard_tick_ratio(scenario: Scenario, seconds: float) -> dict:
-    """Both stations in process with Rerun logging to a file (the default rates) against none:
-    the mean tick cost of each, and the ratio on / off (SPEC §13 ``dashboard_tick_ratio``)."""
+def dashboard_tick_ratio(scenario: Scenario, seconds: float, repeats: int = 3) -> dict:
+    """Both stations in process with the dashboard saving to a file (the default rates)
+    against none: wall time per round of both ticks, off and on alternately ``repeats`` times
+    (this VM's speed drifts by more than the effect within a minute), and the ratio of the
+    sums (SPEC §13 ``dashboard_tick_ratio``)."""
     from common.dashboard import parse_mode
 
-    figures = {}
+    walls = {"off": 0.0, "on": 0.0}
+    rounds = 0
     with tempfile.TemporaryDirectory() as tmp:
-        for name, mode in (("off", "off"), ("on", f"save:{Path(tmp) / 'bench.rrd'}")):
-            run = run_inproc(
-                scenario,
-                TeacherConfig(),
-                StudentConfig(),
-                seconds,
-                dashboard=parse_mode(mode),
-                session="bench",
-            )
-            n = run.student_loop["ticks"]
-            figures[name] = 1e6 * run.wall_s / n  # both stations' ticks and the bus, per round
-    return {
-        "off_us": figures["off"],
-        "on_us": figures["on"],
-        "ratio": figures["on"] / figures["off"],
-    }
+        for _ in range(repeats):
+            for name, mode in (("off", "off"), ("on", f"save:{Path(tmp) / 'bench.rrd'}")):
+                run = run_inproc(
+                    scenario,
+                    TeacherConfig(),
+                    StudentConfig(),
+                    seconds,
+                    dashboard=parse_mode(mode),
+                    session="bench",
+                )
+                walls[name] += run.wall_s
+            rounds += run.student_loop["ticks"]
+    off, on = (1e6 * walls[k] / rounds for k in ("off", "on"))
+    return {"off_us": off, "on_us": on, "ratio": on / off}
 
 
 def netem_us_per_message(n: int = 20_000) -> dict:
@@ -234,7 +235,7 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         ("deadline_misses", lambda: deadline_misses(scenario_path, 2.0 if quick else 10.0)),
         ("loaded_demo", lambda: loaded_demo(scenario, scenario_path, 3.0 if quick else None)),
         ("paper_scenario", lambda: paper_scenario(scenario, 2.0 if quick else None)),
-        ("dashboard", lambda: dashboard_tick_ratio(scenario, 1.0 if quick else 10.0)),
+        ("dashboard", lambda: dashboard_tick_ratio(scenario, 1.0 if quick else 5.0)),
         ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
         ("tdpa_us_per_message", lambda: tdpa_us_per_message(2000 if quick else 20_000)),
         ("sweep", lambda: sweep_throughput(scenario, scenario_path, 1.0 if quick else 30.0)),

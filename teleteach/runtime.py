@@ -257,9 +257,9 @@ def run_inproc(
     t0 = time.perf_counter()
     try:
         run_lockstep([teacher, student], bus.flush, n, stats, on_tick)
+        wall = time.perf_counter() - t0  # the run itself, not the dashboard's last flush
     finally:
         close_dashboard(worker, loggers)
-    wall = time.perf_counter() - t0
     for st in stats:
         st.wall_s = wall
     if library is not None:
