@@ -173,7 +173,7 @@ class RateLoop:
         lateness = now - deadline
         if lateness > 1e-3 * self.cfg.catchup_ms:
             n = int(lateness / period)  # whole periods missed; the current one is run below
-            zoh = min(n, int(1e-3 * self.cfg.zoh_max_ms / period))
+            zoh = min(n, round(1e-3 * self.cfg.zoh_max_ms / period))
             station.coast(zoh, n - zoh)
             self.stats.record_skip(n, lateness, n - zoh)
             self._k += n
@@ -185,7 +185,8 @@ class RateLoop:
         self._watch(lateness > period)
 
     def _watch(self, late: bool) -> None:
-        """Count this second's late ticks; warn (rate-limited) when too many were late."""
+        """Count late ticks in windows of a second's worth (``rate_hz``); warn (rate-limited)
+        when too many of a window were late."""
         self._second_late += late
         self._second_n += 1
         if self._second_n < self.cfg.rate_hz:
@@ -198,14 +199,11 @@ class RateLoop:
             if now - self._warned_at >= self.cfg.warn_every_s:
                 self._warned_at = now
                 _log.warning(
-                    "the control loop cannot keep up: %.0f%% of the last second's ticks "
-                    "started on time (median tick %.2f ms for a %.2f ms period; %d braked "
-                    "through stalls so far); the machine is too loaded or too slow",
+                    "the control loop cannot keep up: %.0f%% of its last %d ticks started on "
+                    "time (%d ticks braked through stalls so far); the machine is too loaded or "
+                    "too slow for this rate",
                     100.0 * on_time,
-                    float(np.median(self.stats.work_ms()[-1000:]))
-                    if self.stats.control_ticks
-                    else 0.0,
-                    1e3 * self.cfg.period_s,
+                    round(self.cfg.rate_hz),
                     self.stats.braked,
                 )
 

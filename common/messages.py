@@ -181,13 +181,6 @@ _LAYOUT = {
 _CLASS = {"teacher": TeacherState, "student": StudentState}
 _KEYS = {kind: frozenset(layout) | {"v", "k"} for kind, layout in _LAYOUT.items()}
 _FIXED = {kind: FixedLayout(kind, SCHEMA_VERSION, layout) for kind, layout in _LAYOUT.items()}
-_VECTORS = {
-    kind: [n for n, s in layout.items() if s == "vector"] for kind, layout in _LAYOUT.items()
-}
-_SCALARS = {
-    kind: [n for n, s in layout.items() if s == "scalar"] for kind, layout in _LAYOUT.items()
-}
-_packer = msgpack.Packer()
 
 
 def encode(msg: Message) -> bytes:
@@ -235,7 +228,8 @@ def decode(payload: bytes, expect: str, limits: MessageLimits) -> Message:
     if layout is None:
         raise ValueError(f"expect must be one of {KINDS}, got {expect!r}")
     fixed = _FIXED[expect]
-    if type(payload) is bytes and len(payload) == fixed.size:  # what the stations send
+    size_ok = len(payload) == fixed.size <= limits.max_bytes if type(payload) is bytes else False
+    if size_ok:  # what the stations send
         values = np.empty(len(fixed.slots) - 1)
         lo, hi = limits._slot_bounds[expect]
         buf = np.frombuffer(payload, dtype=np.uint8)
