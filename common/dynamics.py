@@ -196,6 +196,11 @@ class PandaDynamics:
         M[self._lower] = M.T[self._lower]
         return M
 
+    @property
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The joints' position limits (rad), lower and upper, from the URDF."""
+        return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+
     def skeleton(self) -> np.ndarray:
         """The arm as points, base frame (m): its base, every joint's origin, the tool point,
         at the last :meth:`update` (for the dashboard's 3-D view)."""

@@ -81,3 +81,39 @@ def spd_solve(A, b, x, L):
             s -= L[k, i] * x[k]
         x[i] = s / L[i, i]
     return True
+
+
+@kernel("void(f8[:, ::1], f8[::1], f8[:, ::1])")
+def sym_eig3(A, w, V):
+    """Eigenvalues ``w`` and eigenvectors (the columns of ``V``) of the symmetric 3×3 ``A``,
+    overwritten with its diagonal form, by cyclic Jacobi rotations (converged to rounding in a
+    few sweeps for any 3×3)."""
+    for i in range(3):
+        for j in range(3):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(12):
+        off = A[0, 1] * A[0, 1] + A[0, 2] * A[0, 2] + A[1, 2] * A[1, 2]
+        if off <= 1e-30 * (A[0, 0] * A[0, 0] + A[1, 1] * A[1, 1] + A[2, 2] * A[2, 2]) + 1e-300:
+            break
+        for p in range(2):
+            for q in range(p + 1, 3):
+                if A[p, q] == 0.0:
+                    continue
+                theta = 0.5 * (A[q, q] - A[p, p]) / A[p, q]
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(3):  # A ← A G, then A ← Gᵀ A (G the rotation in the p-q plane)
+                    akp, akq = A[k, p], A[k, q]
+                    A[k, p] = c * akp - s * akq
+                    A[k, q] = s * akp + c * akq
+                for k in range(3):
+                    apk, aqk = A[p, k], A[q, k]
+                    A[p, k] = c * apk - s * aqk
+                    A[q, k] = s * apk + c * aqk
+                for k in range(3):
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+    for i in range(3):
+        w[i] = A[i, i]

@@ -135,6 +135,9 @@ def build_results(
         "skills": skills if skills is not None else _skill_entries(scenario),
         "teleop": student["teleop"],
         "passivity": _passivity(teacher, student, diverged),
+        "safety": {
+            role: r.get("safety") for role, r in (("teacher", teacher), ("student", student))
+        },
         "network": _network(teacher, student),
         "loop": _loop(teacher, student),
         "events": {

@@ -76,7 +76,8 @@ class Robot:
         self.dq = np.zeros(7)
         self.tau_contact = np.zeros(7)
         self.tau = np.zeros(7)
-        self.saturated = False
+        self.saturated = False  # the last command was changed by a limit (see Torque)
+        self.clamped = False  # a torque of the last command was clamped to its limit
         self._tool_force = np.zeros(3)
         self._JJt, self._L6 = np.zeros((6, 6)), np.zeros((6, 6))  # contact_force scratch
         self._b6, self._w6 = np.zeros(6), np.zeros(6)
@@ -115,7 +116,7 @@ class Robot:
         """Set the joint torque that realises task force ``f_task`` (and a feed-forward
         ``moment`` on top of the orientation hold), applied at the next step."""
         out = task_torque(self.dyn, f_task, self.q_nominal, self.posture, moment, out=self.tau)
-        self.saturated = out.saturated
+        self.saturated, self.clamped = out.saturated, out.clamped
         return out
 
     def apply_tool_force(self, f: np.ndarray) -> None:

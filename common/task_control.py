@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from common.jit import kernel
+from common.linalg import cholesky, sym_eig3
 from common.panda import DQ_MAX_RAD_S, TAU_MAX_NM
 
 # Tool pointing straight down (tool z along world -z), the pose of both robots' tools.
@@ -64,10 +65,12 @@ def hold_force(x_hold: np.ndarray, x: np.ndarray, xd: np.ndarray, g: Gains) -> n
 
 
 class Torque(NamedTuple):
-    """``tau`` (7,) joint torque to apply; ``saturated`` whether any limit clipped it."""
+    """``tau`` (7,) joint torque to apply; ``saturated`` whether any limit changed it (a joint
+    braked near its speed limit, or a torque clamped); ``clamped`` whether a torque was."""
 
     tau: np.ndarray
     saturated: bool
+    clamped: bool
 
 
 def inertial_wrench(dyn, xdd: np.ndarray) -> np.ndarray:
@@ -101,26 +104,44 @@ class ShapingConfig:
     operator never applied. Both robots are shaped alike, so the operator's force f_h, fed to the
     student in (8), still accelerates an identical robot (P1 §6.2.1: "two identical arms")."""
 
-    mass_kg: float | None = 8.0  # apparent mass m_d; None: the robot's own (4 kg went unstable)
+    mass_kg: float | None = 8.0  # apparent mass m_d; None: the robot's own
     cutoff_hz: float = 20.0  # low-pass of the measured acceleration
+    # the acceleration feedback is kept this factor inside its stability bounds, measured on
+    # the arm's least inertia (see InertiaShaper)
+    gain_margin: float = 2.0
 
     def __post_init__(self) -> None:
         if self.mass_kg is not None and not 0.5 <= self.mass_kg <= 50.0:
             raise ValueError(f"shaping.mass_kg must be in [0.5, 50] kg, got {self.mass_kg}")
         if not 0.5 <= self.cutoff_hz <= 500.0:
             raise ValueError(f"shaping.cutoff_hz must be in [0.5, 500] Hz, got {self.cutoff_hz}")
+        if not 1.0 <= self.gain_margin <= 10.0:
+            raise ValueError(f"shaping.gain_margin must be in [1, 10], got {self.gain_margin}")
 
 
 class InertiaShaper:
-    """u = (Λ₆[:3, :3] − m_d I) ẍ, ẍ differenced from the measured tool velocity and low-passed:
-    the robot then answers a force as a mass m_d would (:class:`ShapingConfig`)."""
+    """u = A ẍ, ẍ differenced from the measured tool velocity and low-passed, A = Λ₆[:3, :3] −
+    m_d I: the robot then answers a force as a mass m_d would (:class:`ShapingConfig`).
+
+    This is acceleration feedback, positive where the arm is heavier than m_d, and it is stable
+    only while its gain r = A / Λ_true stays inside 1 − 2/α < r < 1 (α the filter's per-tick
+    gain; the first-order filter and one-tick differencing, derived in docs/decisions.md).
+    Λ₆'s block is the arm's inertia only while the orientation impedance holds the wrist; at
+    the filter's 20 Hz it does not, and the arm is as light as Λ_v = (J_v M⁻¹ J_vᵀ)⁻¹, the
+    least inertia it has in any direction (3.5 kg along x at the table against Λ₆'s 11.7 kg).
+    So A is taken in the metric of Λ_v (A = L B Lᵀ, Λ_v = L Lᵀ) and B's eigenvalues are
+    clamped ``gain_margin`` inside those bounds: where the arm cannot be shaped to m_d stably
+    it is shaped as far as it can be. Unclamped, a free arm pushed at 0.15 m/s gains energy
+    and flies off within 2 s."""
 
     def __init__(self, cfg: ShapingConfig, dt: float, xd0: np.ndarray) -> None:
         self.cfg = cfg
         self.dt = dt
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.cutoff_hz * dt)
+        self._bounds = np.array([1.0 - 2.0 / self._alpha, 1.0]) / cfg.gain_margin
         self._xd_prev = np.array(xd0, dtype=float)
         self.xdd = np.zeros(3)
+        self._scratch = np.zeros((3, 3, 3))
 
     def step(self, dyn, xd: np.ndarray, elapsed: float | None = None) -> np.ndarray:
         """The shaping force for this tick (zeros when off); call once per tick, with the time
@@ -128,22 +149,69 @@ class InertiaShaper:
         h = self.dt if elapsed is None else elapsed
         out = np.zeros(3)
         m_d = -1.0 if self.cfg.mass_kg is None else self.cfg.mass_kg
-        _shape(dyn.Lambda6, xd, self._xd_prev, self.xdd, self._alpha, h, m_d, out)
+        _shape(
+            dyn.Lambda6, dyn.Lambda, xd, self._xd_prev, self.xdd, self._alpha, h, m_d,
+            self._bounds, self._scratch, out,
+        )  # fmt: skip
         return out
 
 
-@kernel("void(f8[:, ::1], f8[:], f8[::1], f8[::1], f8, f8, f8, f8[::1])")
-def _shape(Lambda6, xd, xd_prev, xdd, alpha, h, m_d, out):
-    """ẍ low-passed from the differenced velocity; out = (Λ₆[:3, :3] − m_d I) ẍ (m_d < 0: off)."""
+@kernel(
+    "void(f8[:, ::1], f8[:, ::1], f8[:], f8[::1], f8[::1], f8, f8, f8, f8[::1], f8[:, :, ::1],"
+    " f8[::1])"
+)
+def _shape(Lambda6, Lambda_v, xd, xd_prev, xdd, alpha, h, m_d, bounds, scratch, out):
+    """ẍ low-passed from the differenced velocity; out = L V clamp(W) Vᵀ Lᵀ ẍ with
+    L⁻¹ (Λ₆[:3, :3] − m_d I) L⁻ᵀ = V W Vᵀ, Λ_v = L Lᵀ (m_d < 0: the robot's own mass, off)."""
     for i in range(3):
         xdd[i] += alpha * ((xd[i] - xd_prev[i]) / h - xdd[i])
         xd_prev[i] = xd[i]
     if m_d < 0.0:
         return
+    L, B, V = scratch[0], scratch[1], scratch[2]
+    if not cholesky(Lambda_v, L):
+        return  # a singular pose: no shaping (the stations' finiteness checks see the rest)
+    for i in range(3):  # B = Λ₆[:3, :3] − m_d I, symmetrised
+        for j in range(3):
+            B[i, j] = 0.5 * (Lambda6[i, j] + Lambda6[j, i]) - (m_d if i == j else 0.0)
+    for c in range(3):  # B ← L⁻¹ B, by columns
+        for i in range(3):
+            s = B[i, c]
+            for k in range(i):
+                s -= L[i, k] * B[k, c]
+            B[i, c] = s / L[i, i]
+    for r in range(3):  # B ← B L⁻ᵀ, by rows
+        for i in range(3):
+            s = B[r, i]
+            for k in range(i):
+                s -= L[i, k] * B[r, k]
+            B[r, i] = s / L[i, i]
     for i in range(3):
-        s = -m_d * xdd[i]
+        for j in range(i):
+            B[i, j] = B[j, i] = 0.5 * (B[i, j] + B[j, i])
+    w = np.empty(3)
+    sym_eig3(B, w, V)
+    y = np.empty(3)
+    for i in range(3):  # y = Lᵀ ẍ
+        s = 0.0
+        for k in range(i, 3):
+            s += L[k, i] * xdd[k]
+        y[i] = s
+    z = np.empty(3)
+    for i in range(3):  # z = clamp(W) Vᵀ y
+        s = 0.0
         for k in range(3):
-            s += Lambda6[i, k] * xdd[k]
+            s += V[k, i] * y[k]
+        z[i] = min(max(w[i], bounds[0]), bounds[1]) * s
+    for i in range(3):  # out = L V z
+        s = 0.0
+        for k in range(3):
+            s += V[i, k] * z[k]
+        y[i] = s
+    for i in range(3):
+        s = 0.0
+        for k in range(i + 1):
+            s += L[i, k] * y[k]
         out[i] = s
 
 
@@ -163,7 +231,7 @@ def task_torque(
     ``Jbar_T``, ``R``, ``nle``, ``q``, ``dq``).
     """
     tau = np.empty(7) if out is None else out
-    saturated = _task_torque(
+    code = _task_torque(
         dyn.J,
         dyn.Jbar_T,
         dyn.R,
@@ -177,7 +245,7 @@ def task_torque(
         cfg.gains,
         tau,
     )
-    return Torque(tau, saturated)
+    return Torque(tau, code != 0, code & 2 != 0)
 
 
 _ZERO3 = np.zeros(3)
@@ -187,27 +255,27 @@ _DQ_MAX = np.array(DQ_MAX_RAD_S, dtype=float)
 _TAU_MAX = np.array(TAU_MAX_NM, dtype=float)
 
 
-@kernel("b1(f8[::1], f8[::1], f8, f8)")
+@kernel("i8(f8[::1], f8[::1], f8, f8)")
 def _limit(tau, dq, brake_fraction, d_brake):
     """Brake joints past ``brake_fraction`` of their speed limit, then clamp to the torque
-    limits, in place; whether either changed ``tau``."""
-    changed = False
+    limits, in place; bit 0: a joint braked, bit 1: a torque clamped."""
+    changed = 0
     for j in range(7):
         over = abs(dq[j]) - brake_fraction * _DQ_MAX[j]
         if over > 0.0:
             tau[j] -= d_brake * over * (1.0 if dq[j] > 0.0 else -1.0 if dq[j] < 0.0 else 0.0)
-            changed = True
+            changed |= 1
         if tau[j] > _TAU_MAX[j]:
             tau[j] = _TAU_MAX[j]
-            changed = True
+            changed |= 2
         elif tau[j] < -_TAU_MAX[j]:
             tau[j] = -_TAU_MAX[j]
-            changed = True
+            changed |= 2
     return changed
 
 
 @kernel(
-    "b1(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[:], f8[:], f8[::1],"
+    "i8(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[:], f8[:], f8[::1],"
     " f8[:, ::1], f8[::1], f8[::1])"
 )
 def _task_torque(J, Jbar_T, R, nle, q, dq, f_task, moment, q_nominal, R_des, gains, tau):
@@ -256,5 +324,5 @@ def _task_torque(J, Jbar_T, R, nle, q, dq, f_task, moment, q_nominal, R_des, gai
 def limit_torque(tau: np.ndarray, dq: np.ndarray, cfg: PostureConfig) -> Torque:
     """Brake joints near their velocity limit, then clamp to the torque limits."""
     out = np.array(tau, dtype=float)
-    changed = _limit(out, np.asarray(dq, dtype=float), cfg.dq_brake_fraction, cfg.d_brake_nm_s_rad)
-    return Torque(out, changed)
+    code = _limit(out, np.asarray(dq, dtype=float), cfg.dq_brake_fraction, cfg.d_brake_nm_s_rad)
+    return Torque(out, code != 0, code & 2 != 0)

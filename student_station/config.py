@@ -8,6 +8,7 @@ from common.liveliness import LinkConfig
 from common.messages import MessageLimits
 from common.panda import PandaConfig
 from common.passivity import TdpaConfig
+from common.safety import SafetyConfig
 from common.sim import SceneConfig
 from common.task_control import Gains, PostureConfig, ShapingConfig
 from student_station.autonomy import AutonomyConfig
@@ -51,6 +52,7 @@ class StudentConfig:
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
     impedance: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_s, D_s of P1 (6)
     hold: Gains = field(default_factory=lambda: Gains(4000.0, 180.0))  # safe state: stiff hold
+    safety: SafetyConfig = field(default_factory=SafetyConfig)  # the arm's reflexes (SPEC §15)
     sensing: SensingConfig = field(default_factory=SensingConfig)
     panda: PandaConfig = field(default_factory=PandaConfig)
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(table=True))

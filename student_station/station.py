@@ -22,7 +22,8 @@ from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.passivity import StudentPassivity
 from common.robot import Robot, SensorNoise
-from common.station_base import Divergence, PeerLink, StationClock, rms
+from common.safety import Safety, log_crossings
+from common.station_base import Divergence, PeerLink, StationClock
 from common.task_control import InertiaShaper, hold_force, inertial_wrench
 from common.trace import Trace
 from common.transport import Transport
@@ -41,13 +42,13 @@ from student_station.reference import (
     ReferenceSource,
 )
 from student_station.tank import EnergyTank
+from student_station.tracking import TeleopTracking
 
 if TYPE_CHECKING:
     from common.dashboard import StationLogger
 
 SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
-RECOVERY_S = 0.05  # after a stall or stale data, ticks count as disturbed for this long
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
 AUTONOMY_HOLD_S = 0.2  # η may not rise for this long after a stall (its errors are the stall's)
 ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned (SPEC §6) and is saved
@@ -121,15 +122,12 @@ class StudentStation(StationClock):
         self.noise = SensorNoise(cfg.sensing.force_noise_n, self.rng)
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(cfg.start_xyz))
+        self.safety = Safety(cfg.safety, cfg.start_xyz, *self.robot.dyn.joint_limits)
         self.f_ext = np.zeros(3)
         self.eta = float(getattr(self.autonomy, "eta", 0.0))
         self._ref = self._hold_reference()
         self.bad_references = 0  # ticks whose reference was not finite (replaced by a hold)
-        self._sq = np.zeros(2)  # teleoperation tracking: Σ xy error², Σ force error²
-        self._n_sq = 0
-        self._sq_all = np.zeros(2)  # the same over every tick, disturbed or not
-        self._n_all = 0
-        self._disturbed_at = float("-inf")  # clock time of the last stall or stale data
+        self.tracking = TeleopTracking(1e-3 * cfg.link.foh_max_ms)
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(
             {
@@ -193,12 +191,20 @@ class StudentStation(StationClock):
                 self.t_first_seen = link.coupled_since
             u = self._coupled_force(teacher, ref, w)
             if self.clock() - link.coupled_since >= self.cfg.metrics_settle_s:
-                self._accumulate(teacher)
+                self.tracking.add(self.clock(), x, float(self.f_ext[2]), teacher)
         else:
             self.force_pid.reset()
             self._moment = None
             u = hold_force(self.x_hold, x, xd, self.cfg.hold)
-        robot.command(u, self._moment)
+        safety = self.safety
+        crossed = safety.step(
+            self.sim_time(), self.dt, x, xd, self.f_ext, robot.q, robot.dq, robot.clamped
+        )
+        if crossed:
+            log_crossings(self.role, crossed, safety, self.sim_time())
+        if safety.weight > 0.0 and self._moment is not None:
+            self._moment = (1.0 - safety.weight) * self._moment
+        robot.command(safety.blend(u, x, xd), self._moment)
         timer.lap(CONTROL)
         link.publish(self._message)
         timer.lap(MESSAGING)
@@ -324,7 +330,7 @@ class StudentStation(StationClock):
         self.k += n
         self._coasted += n
         self._stalled_at = self.clock()
-        self._disturbed_at = self.clock()
+        self.tracking.disturbed(self.clock())
 
     def _message(self, seq: int, t: float) -> StudentState:
         r, port = self.robot, self.tdpa.port
@@ -342,35 +348,6 @@ class StudentStation(StationClock):
             port.e_out,
         )
 
-    def _accumulate(self, teacher: TeacherState) -> None:
-        """Same-instant tracking error: the teacher's position is carried forward from its stamp
-        to now with its own velocity, so the figure does not depend on how old the last message
-        happens to be (one tick in lockstep, a fraction of a ms over Zenoh).
-
-        Undisturbed ticks and all ticks are summed apart. A tick is disturbed when the teacher's
-        data is older than the first-order hold, or was within the last ``RECOVERY_S``, or this
-        station coasted through a stall then (the VM freezes processes for tens of ms at times):
-        those show in the all-ticks figures and the disturbed fraction, not in the controller's
-        own tracking figure."""
-        now = self.clock()
-        age = max(now - teacher.t, 0.0)
-        if age > 1e-3 * self.cfg.link.foh_max_ms:
-            self._disturbed_at = now
-        (x0, x1, _), (t0, t1, _), (v0, v1, _) = (
-            self.robot.x.tolist(),
-            teacher.x.tolist(),
-            teacher.xd.tolist(),
-        )
-        e_xy2 = (x0 - t0 - age * v0) ** 2 + (x1 - t1 - age * v1) ** 2
-        e_f2 = (float(self.f_ext[2]) - float(teacher.f_h[2])) ** 2
-        self._sq_all[0] += e_xy2
-        self._sq_all[1] += e_f2
-        self._n_all += 1
-        if now - self._disturbed_at > RECOVERY_S:
-            self._sq[0] += e_xy2
-            self._sq[1] += e_f2
-            self._n_sq += 1
-
     # -- reporting ------------------------------------------------------------------------
     def report(self) -> dict:
         """This station's figures: network (SPEC §6) and teleoperation tracking."""
@@ -379,19 +356,13 @@ class StudentStation(StationClock):
             "sim_s": self.sim_time(),
             "network": self.link.stats(),
             "bounds": self.divergence.summary(),
+            "safety": self.safety.summary(),
             "bad_references": self.bad_references,
             "autonomy_reached": self.skills_saved,
             "tank": self.tank.state(),
             "tdpa": {"enabled": self.cfg.tdpa.enabled, **self.tdpa.state()},
             "sections_us": self.timer.summary_us(),
-            "teleop": {
-                "xy_rmse_m": rms(self._sq[0], self._n_sq),
-                "force_rmse_n": rms(self._sq[1], self._n_sq),
-                "samples": self._n_sq,
-                "xy_rmse_all_m": rms(self._sq_all[0], self._n_all),
-                "force_rmse_all_n": rms(self._sq_all[1], self._n_all),
-                "disturbed_fraction": 1.0 - self._n_sq / self._n_all if self._n_all else None,
-            },
+            "teleop": self.tracking.summary(),
         }
 
     def close(self) -> None:

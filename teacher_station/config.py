@@ -8,6 +8,7 @@ from common.liveliness import LinkConfig
 from common.messages import MessageLimits
 from common.panda import PandaConfig
 from common.passivity import TdpaConfig
+from common.safety import ReleaseConfig, SafetyConfig
 from common.sim import SceneConfig
 from common.task_control import Gains, PostureConfig, ShapingConfig
 from teacher_station.operator import OperatorConfig
@@ -25,6 +26,8 @@ class TeacherConfig:
     pull_prediction_s: float = 0.1
     shaping: ShapingConfig = field(default_factory=ShapingConfig)  # the handle's apparent mass
     hold: Gains = field(default_factory=lambda: Gains(300.0, 40.0))  # handle safe state
+    safety: SafetyConfig = field(default_factory=SafetyConfig)  # the arm's reflexes (SPEC §15)
+    release: ReleaseConfig = field(default_factory=ReleaseConfig)  # a released handle is braked
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     panda: PandaConfig = field(default_factory=PandaConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)  # free space, no table

@@ -16,6 +16,7 @@ from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.passivity import TeacherPassivity
 from common.robot import Robot
+from common.safety import ReleaseBrake, Safety, log_crossings
 from common.scenario import Scenario
 from common.station_base import Divergence, PeerLink, StationClock
 from common.task_control import InertiaShaper, hold_force
@@ -63,6 +64,8 @@ class TeacherStation(StationClock):
         self.scenario_t0_clock: float | None = None  # the same instant on the station clock
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(start))
+        self.safety = Safety(cfg.safety, start, *self.robot.dyn.joint_limits)
+        self.release = ReleaseBrake(cfg.release)
         self.f_h = np.zeros(3)
         self._coasted = 0  # ticks coasted through since the last tick
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
@@ -138,7 +141,14 @@ class TeacherStation(StationClock):
         # the handle as a light, decoupled mass (its acceleration over any ticks coasted through)
         u += self.shaper.step(robot.dyn, xd, (1 + self._coasted) * self.dt)
         self._coasted = 0
-        robot.command(u)
+        # a released handle is braked as far as the student does not lead it
+        u -= self.release.step(op.f_h, student.eta * w, self.dt) * xd
+        crossed = self.safety.step(
+            self.sim_time(), self.dt, x, xd, u_remote, robot.q, robot.dq, robot.clamped
+        )
+        if crossed:
+            log_crossings(self.role, crossed, self.safety, self.sim_time())
+        robot.command(self.safety.blend(u, x, xd))
         timer.lap(CONTROL)
         link.publish(self._message)
         timer.lap(MESSAGING)
@@ -222,6 +232,7 @@ class TeacherStation(StationClock):
             "scenario_t0_clock": self.scenario_t0_clock,
             "network": self.link.stats(),
             "bounds": self.divergence.summary(),
+            "safety": {**self.safety.summary(), "releases": self.release.releases},
             "tdpa": {
                 "enabled": self.cfg.tdpa.enabled,
                 "delay_damping_ns_m": self.delay_damping,

@@ -263,8 +263,10 @@ def test_for_a_moment_after_a_stall_eta_does_not_rise(paper):
     pair.teacher.coast(90)
     pair.run(0.1)
     assert pair.student.eta <= eta and pair.student.autonomy.terms.I_s >= 1.0  # held ...
-    pair.run(0.2)
-    assert pair.student.autonomy.terms.I_s < 1.0  # ... then the errors count again
+    after = []
+    pair.run(0.3, on_tick=lambda k: after.append(pair.student.autonomy.terms.I_s))
+    assert min(after[:95]) >= 1.0  # ... until 0.2 s after the stall ...
+    assert min(after[100:]) < 1.0  # ... then the errors count again (they are below 1 at times)
 
 
 def eta_under_stalls(paper, stall_every: int | None, ticks: int = 3000):

@@ -1,0 +1,218 @@
+"""Safety reflexes of one arm (SPEC §15), in the spirit of libfranka's reflexes and
+ros2_control's limits: a workspace box around the station's workspace centre, a Cartesian
+speed limit, a force limit (collision threshold) and the joints' position, velocity and torque
+limits. Pure: the arm's state in, the weight of the compliant hold out.
+
+A crossing moves the arm to a compliant hold of the pose where it crossed (brought inside the
+box), with no force feed-forward, for ``hold_s``; once no limit has been crossed for that long
+the station's own command ramps back in over ``resume_s``. Each limit's crossings are counted
+(a crossing is a tick past the limit after a tick within it) with the station time of the
+first. The station decides what its force is: the student's sensed contact force, the force
+the teacher's handle renders onto the operator's hand.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from common.jit import kernel
+from common.panda import DQ_MAX_RAD_S
+from common.task_control import Gains
+
+log = logging.getLogger(__name__)
+
+LIMITS = ("workspace", "speed", "force", "joint_position", "joint_velocity", "torque")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """The ``[safety]`` table of a station."""
+
+    enabled: bool = True
+    # the box, from the station's workspace centre (m): ±25 cm across the table keeps it inside
+    # the 0.5 m of SPEC §6's divergence check (its corner is 0.43 m out), twice the envelope's
+    # largest amplitude (12 cm); below the centre the table stops the arm first
+    box_lo_m: tuple[float, float, float] = (-0.25, -0.25, -0.10)
+    box_hi_m: tuple[float, float, float] = (0.25, 0.25, 0.25)
+    speed_max_m_s: float = 1.7  # the Panda's own Cartesian translation limit
+    # twice the envelope's largest contact force (20 N mean + 80% swing = 36 N)
+    force_max_n: float = 80.0
+    joint_margin_rad: float = 0.02  # inside the URDF's position limits
+    hold: Gains = field(default_factory=lambda: Gains(300.0, 60.0))  # compliant
+    hold_s: float = 1.0
+    resume_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        lo, hi = np.asarray(self.box_lo_m, float), np.asarray(self.box_hi_m, float)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < 0.0) or not np.all(hi > 0.0):
+            raise ValueError(
+                "safety.box_lo_m must be 3 negative and box_hi_m 3 positive offsets (m) from the "
+                f"workspace centre, got {list(self.box_lo_m)} and {list(self.box_hi_m)}"
+            )
+        if not 0.05 <= self.speed_max_m_s <= 1.7:
+            raise ValueError(
+                f"safety.speed_max_m_s must be in [0.05, 1.7] m/s, got {self.speed_max_m_s}"
+            )
+        if not 5.0 <= self.force_max_n <= 200.0:
+            raise ValueError(f"safety.force_max_n must be in [5, 200] N, got {self.force_max_n}")
+        if not 0.0 <= self.joint_margin_rad <= 0.5:
+            raise ValueError(
+                f"safety.joint_margin_rad must be in [0, 0.5], got {self.joint_margin_rad}"
+            )
+        if not 0.0 < self.hold_s <= 10.0 or not 0.0 < self.resume_s <= 10.0:
+            raise ValueError(
+                f"safety.hold_s and resume_s must be in (0, 10] s, got {self.hold_s}, "
+                f"{self.resume_s}"
+            )
+
+
+_DQ_MAX = np.array(DQ_MAX_RAD_S, dtype=float)
+
+
+@kernel("i8(in1, in1, in1, in1, in1, b1, f8[::1], f8)")
+def crossed(x, xd, f, q, dq, clamped, bounds, speed_max):
+    """Bit i set: limit ``LIMITS[i]`` is crossed. ``bounds``: box lo (3), box hi (3), force
+    max, joint lo (7), joint hi (7)."""
+    out = 0
+    for i in range(3):
+        if not bounds[i] <= x[i] <= bounds[3 + i]:  # NaN counts as outside
+            out |= 1
+    if not xd[0] * xd[0] + xd[1] * xd[1] + xd[2] * xd[2] <= speed_max * speed_max:
+        out |= 2
+    if not f[0] * f[0] + f[1] * f[1] + f[2] * f[2] <= bounds[6] * bounds[6]:
+        out |= 4
+    for j in range(7):
+        if not bounds[7 + j] <= q[j] <= bounds[14 + j]:
+            out |= 8
+        if not abs(dq[j]) <= _DQ_MAX[j]:
+            out |= 16
+    if clamped:
+        out |= 32
+    return out
+
+
+class Safety:
+    """One arm's reflexes: :meth:`step` each tick, then blend the hold in with weight
+    :attr:`weight` (1: the hold alone)."""
+
+    def __init__(self, cfg: SafetyConfig, centre, q_lo: np.ndarray, q_hi: np.ndarray) -> None:
+        self.cfg = cfg
+        c = np.asarray(centre, dtype=float)
+        self.box_lo, self.box_hi = c + np.asarray(cfg.box_lo_m), c + np.asarray(cfg.box_hi_m)
+        m = cfg.joint_margin_rad
+        self._bounds = np.concatenate(
+            [self.box_lo, self.box_hi, [cfg.force_max_n], q_lo + m, q_hi - m]
+        )
+        self.weight = 0.0
+        self.x_hold = c.copy()
+        self.counts = dict.fromkeys(LIMITS, 0)
+        self.first_s: dict[str, float | None] = dict.fromkeys(LIMITS, None)
+        self._was = 0  # the limits crossed on the last tick (bits)
+        self._calm_s = float("inf")  # time since a limit was last crossed
+
+    def step(self, t: float, dt: float, x, xd, f, q, dq, clamped: bool) -> list[str]:
+        """Check the limits at station time ``t`` (``clamped``: the last command's torque was
+        clamped to a joint's limit); the limits newly crossed this tick."""
+        if not self.cfg.enabled:
+            return []
+        now = crossed(x, xd, f, q, dq, clamped, self._bounds, self.cfg.speed_max_m_s)
+        new = now & ~self._was
+        self._was = now
+        names = []
+        if now:
+            if new:  # hold where it crossed, inside the box (NaN: the box's centre)
+                held = np.clip(x, self.box_lo + 0.01, self.box_hi - 0.01)
+                ok = np.isfinite(held)
+                self.x_hold = np.where(ok, held, 0.5 * (self.box_lo + self.box_hi))
+            self._calm_s = 0.0
+            self.weight = 1.0
+            for i, name in enumerate(LIMITS):
+                if new >> i & 1:
+                    self.counts[name] += 1
+                    if self.first_s[name] is None:
+                        self.first_s[name] = t
+                    names.append(name)
+            return names
+        self._calm_s += dt
+        if self.weight > 0.0 and self._calm_s > self.cfg.hold_s:
+            self.weight = max(0.0, self.weight - dt / self.cfg.resume_s)
+        return names
+
+    def blend(self, u: np.ndarray, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
+        """``u`` with the compliant hold blended in (in place): (1 − s) u + s f_hold."""
+        s = self.weight
+        if s > 0.0:
+            g = self.cfg.hold
+            u *= 1.0 - s
+            u += s * (g.k_n_m * (self.x_hold - x) - g.d_n_s_m * xd)
+        return u
+
+    def summary(self) -> dict:
+        """``{limit: {"count", "t_s"}}`` (SPEC §15), ``t_s`` the first crossing's station time."""
+        return {name: {"count": self.counts[name], "t_s": self.first_s[name]} for name in LIMITS}
+
+
+def log_crossings(role: str, names: list[str], safety: Safety, t: float) -> None:
+    """A warning for each limit newly crossed: its first five crossings, then every tenth."""
+    for name in names:
+        n = safety.counts[name]
+        if n <= 5 or n % 10 == 0:
+            log.warning(
+                "%s: %s limit crossed at t = %.2f s (%d so far): compliant hold", role, name, t, n
+            )
+
+
+@dataclass(frozen=True)
+class ReleaseConfig:
+    """The teacher's released-handle brake: when the operator's force on the handle stays below
+    ``force_n`` for ``after_s`` the handle is damped, as far as the student does not lead it
+    (weight 1 − η), ramping in over ``ramp_s``. At η = 0 the student follows the handle, so the
+    brake stops both arms: 80 N s/m stops the two shaped 8 kg arms with a time constant of
+    2 m_d / d = 0.2 s, as a hand holding the handle would (its damping is 20-60 N s/m)."""
+
+    force_n: float = 0.5
+    after_s: float = 0.05
+    ramp_s: float = 0.05
+    damping_n_s_m: float = 80.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.force_n <= 5.0:
+            raise ValueError(f"release.force_n must be in [0, 5] N, got {self.force_n}")
+        if not 0.0 <= self.after_s <= 2.0 or not 0.0 < self.ramp_s <= 2.0:
+            raise ValueError(
+                f"release.after_s must be in [0, 2] s and ramp_s in (0, 2] s, got "
+                f"{self.after_s}, {self.ramp_s}"
+            )
+        if not 0.0 <= self.damping_n_s_m <= 500.0:
+            raise ValueError(
+                f"release.damping_n_s_m must be in [0, 500] N s/m, got {self.damping_n_s_m}"
+            )
+
+
+class ReleaseBrake:
+    """Damping of a released handle: :meth:`step` each tick gives the damping (N s/m) to apply
+    against the handle's velocity."""
+
+    def __init__(self, cfg: ReleaseConfig) -> None:
+        self.cfg = cfg
+        self._free_s = 0.0  # how long the operator's force has been below the threshold
+        self.weight = 0.0
+        self.releases = 0
+
+    def step(self, f_h: np.ndarray, eta: float, dt: float) -> float:
+        cfg = self.cfg
+        f0, f1, f2 = f_h.tolist()
+        if f0 * f0 + f1 * f1 + f2 * f2 < cfg.force_n * cfg.force_n:
+            if self._free_s <= cfg.after_s < self._free_s + dt:
+                self.releases += 1
+            self._free_s += dt
+        else:
+            self._free_s = 0.0
+        if self._free_s > cfg.after_s:
+            self.weight = min(1.0, self.weight + dt / cfg.ramp_s)
+        else:
+            self.weight = 0.0
+        return self.weight * (1.0 - min(max(eta, 0.0), 1.0)) * cfg.damping_n_s_m

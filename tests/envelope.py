@@ -1,0 +1,92 @@
+"""A seeded generator of skills and operators from the envelope of SPEC §14: what the student
+must learn. Each draw is a scenario dict (SPEC §5) with the skill's true base frequency.
+
+The envelope: base frequency 0.8-4 rad/s; amplitudes 2-12 cm on each moving axis; ellipses,
+lines along any direction in the plane, 1:2 and 1:3 Lissajous figures on either axis; contact
+force oscillating at ω, 2ω or 3ω (or a mix), mean 4-20 N, swing up to 80% of the mean;
+operator stiffness 300-1000 N/m, damping 20-60 N s/m; demonstrations of 30-50 s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+KINDS = ("ellipse", "line", "lissajous")
+
+
+def _amp(rng) -> float:
+    return float(rng.uniform(0.02, 0.12))
+
+
+def _motion(kind: str, rng) -> tuple[dict, dict, str]:
+    """x and y Fourier series (SPEC §5) of one drawn shape, and its description."""
+    if kind == "ellipse":
+        sense = float(rng.choice([-1.0, 1.0]))
+        ax, ay = _amp(rng), _amp(rng)
+        return {"cos": [ax]}, {"sin": [sense * ay]}, f"ellipse {ax * 100:.0f}x{ay * 100:.0f} cm"
+    if kind == "line":
+        theta = float(rng.uniform(0.0, math.pi))
+        a = _amp(rng)
+        x, y = a * math.cos(theta), a * math.sin(theta)
+        return {"sin": [x]}, {"sin": [y]}, f"line {a * 100:.0f} cm at {math.degrees(theta):.0f}°"
+    ratio = int(rng.choice([2, 3]))
+    fast_axis = str(rng.choice(["x", "y"]))
+    slow, fast = {"sin": [_amp(rng)]}, {"sin": [0.0] * (ratio - 1) + [_amp(rng)]}
+    x, y = (slow, fast) if fast_axis == "y" else (fast, slow)
+    return x, y, f"1:{ratio} Lissajous, fast along {fast_axis}"
+
+
+def _force(rng) -> tuple[dict, str]:
+    """fz (negative: pressing) with its swing at ω, 2ω, 3ω or a mix."""
+    mean = float(rng.uniform(4.0, 20.0))
+    swing = float(rng.uniform(0.0, 0.8)) * mean
+    harmonics = [int(h) for h in rng.choice([1, 2, 3], size=int(rng.integers(1, 3)), replace=False)]
+    share = rng.dirichlet(np.ones(len(harmonics)))
+    cos = [0.0] * max(harmonics)
+    for h, part in zip(harmonics, share, strict=True):
+        cos[h - 1] = float(rng.choice([-1.0, 1.0])) * swing * float(part)
+    desc = f"{mean:.0f} N ± {swing:.0f} at " + "+".join(f"{h}ω" for h in sorted(harmonics))
+    return {"mean": -mean, "cos": cos}, desc
+
+
+def draw_skill(rng, name: str, kind: str | None = None) -> tuple[dict, str]:
+    """One skill table of a scenario and a one-line description."""
+    kind = kind or str(rng.choice(KINDS))
+    omega = float(rng.uniform(0.8, 4.0))
+    x, y, shape = _motion(kind, rng)
+    fz, force = _force(rng)
+    skill = {
+        "name": name,
+        "omega": omega,
+        "demo": float(rng.uniform(30.0, 50.0)),
+        "hands_off": 8.0,
+        "x": x,
+        "y": y,
+        "fz": fz,
+    }
+    return skill, f"{name}: {shape}, ω {omega:.2f} rad/s, {force}"
+
+
+def draw_scenario(seed: int, n_skills: int, kinds=None) -> tuple[dict, list[str]]:
+    """A scenario of ``n_skills`` drawn skills with a drawn operator (``kinds``: one kind per
+    skill, else drawn)."""
+    rng = np.random.default_rng(seed)
+    skills, lines = [], []
+    for i in range(n_skills):
+        skill, line = draw_skill(rng, f"D{i + 1}", None if kinds is None else kinds[i])
+        skills.append(skill)
+        lines.append(line)
+    operator = {
+        "stiffness": float(rng.uniform(300.0, 1000.0)),
+        "damping": float(rng.uniform(20.0, 60.0)),
+    }
+    lines.append(f"operator {operator['stiffness']:.0f} N/m, {operator['damping']:.0f} N s/m")
+    scenario = {
+        "name": f"drawn-{seed}",
+        "center": [0.45, 0.0],
+        "operator": operator,
+        "skill": skills,
+    }
+    return scenario, lines
