@@ -4,8 +4,11 @@ speed limit, a force limit (collision threshold) and the joints' position, veloc
 limits. Pure: the arm's state in, the weight of the compliant hold out.
 
 A crossing moves the arm to a compliant hold of the pose where it crossed (brought inside the
-box), with no force feed-forward, for ``hold_s``; once no limit has been crossed for that long
-the station's own command ramps back in over ``resume_s``. Each limit's crossings are counted
+box), with no force feed-forward, for ``hold_s``; a torque clamped to a joint's limit is
+counted but holds nothing (the motors cannot exceed it, and a fast demonstration meets it in
+passing: holding there, with the operator's hand still pulling, set off a chain of holds);
+once no limit has been crossed for that long the station's own command ramps back in over
+``resume_s``. Each limit's crossings are counted
 (a crossing is a tick past the limit after a tick within it) with the station time of the
 first. The station decides what its force is: the student's sensed contact force, the force
 the teacher's handle renders onto the operator's hand.
@@ -24,7 +27,8 @@ from common.task_control import Gains
 
 log = logging.getLogger(__name__)
 
-LIMITS = ("workspace", "speed", "force", "joint_position", "joint_velocity", "torque")
+LIMITS = ("workspace", "speed", "descent", "force", "joint_position", "joint_velocity", "torque")
+HOLDS = 63  # the limits whose crossing holds the arm (bits of LIMITS): all but the torque
 
 
 @dataclass(frozen=True)
@@ -38,10 +42,23 @@ class SafetyConfig:
     box_lo_m: tuple[float, float, float] = (-0.25, -0.25, -0.10)
     box_hi_m: tuple[float, float, float] = (0.25, 0.25, 0.25)
     speed_max_m_s: float = 1.7  # the Panda's own Cartesian translation limit
-    # twice the envelope's largest contact force (20 N mean + 80% swing = 36 N)
+    # towards the table (−z): a skill moves in the table's plane and presses, its vertical
+    # motion is the sponge's few mm (0.06 m/s at the envelope's fastest); an arm coming down
+    # faster hits the table, and within the sponge's 2 cm no hold can stop it
+    descent_max_m_s: float = 0.25
+    # the collision threshold on the sensed force: twice the envelope's largest contact force
+    # (20 N mean + 80% swing = 36 N)
     force_max_n: float = 80.0
+    # the command's push down onto the table: under the 55-60 N at which the sponge bottoms out
+    # and the flange meets the table (a 200-500 N impact), 1.4× the envelope's largest force
+    press_max_n: float = 50.0
     joint_margin_rad: float = 0.02  # inside the URDF's position limits
-    hold: Gains = field(default_factory=lambda: Gains(300.0, 60.0))  # compliant
+    # compliant, and overdamped: it stops a 10 kg arm from 0.25 m/s within 1.3 cm
+    hold: Gains = field(default_factory=lambda: Gains(300.0, 200.0))
+    # a scenario's skill may ask at most this fraction of a joint's speed limit (common.reach):
+    # the hand's lag and overshoot add to it, and a 1:3 figure asking 74% drove the joints
+    # past their limits; the paper's skills ask 17-28%
+    reach_fraction: float = 0.5
     hold_s: float = 1.0
     resume_s: float = 0.5
 
@@ -52,15 +69,25 @@ class SafetyConfig:
                 "safety.box_lo_m must be 3 negative and box_hi_m 3 positive offsets (m) from the "
                 f"workspace centre, got {list(self.box_lo_m)} and {list(self.box_hi_m)}"
             )
+        if not 0.01 <= self.descent_max_m_s <= 1.7:
+            raise ValueError(
+                f"safety.descent_max_m_s must be in [0.01, 1.7] m/s, got {self.descent_max_m_s}"
+            )
         if not 0.05 <= self.speed_max_m_s <= 1.7:
             raise ValueError(
                 f"safety.speed_max_m_s must be in [0.05, 1.7] m/s, got {self.speed_max_m_s}"
             )
         if not 5.0 <= self.force_max_n <= 200.0:
             raise ValueError(f"safety.force_max_n must be in [5, 200] N, got {self.force_max_n}")
+        if not 5.0 <= self.press_max_n <= 200.0:
+            raise ValueError(f"safety.press_max_n must be in [5, 200] N, got {self.press_max_n}")
         if not 0.0 <= self.joint_margin_rad <= 0.5:
             raise ValueError(
                 f"safety.joint_margin_rad must be in [0, 0.5], got {self.joint_margin_rad}"
+            )
+        if not 0.05 <= self.reach_fraction <= 1.0:
+            raise ValueError(
+                f"safety.reach_fraction must be in [0.05, 1], got {self.reach_fraction}"
             )
         if not 0.0 < self.hold_s <= 10.0 or not 0.0 < self.resume_s <= 10.0:
             raise ValueError(
@@ -72,25 +99,27 @@ class SafetyConfig:
 _DQ_MAX = np.array(DQ_MAX_RAD_S, dtype=float)
 
 
-@kernel("i8(in1, in1, in1, in1, in1, b1, f8[::1], f8)")
-def crossed(x, xd, f, q, dq, clamped, bounds, speed_max):
-    """Bit i set: limit ``LIMITS[i]`` is crossed. ``bounds``: box lo (3), box hi (3), force
-    max, joint lo (7), joint hi (7)."""
+@kernel("i8(in1, in1, in1, in1, in1, b1, f8[::1])")
+def crossed(x, xd, f, q, dq, clamped, bounds):
+    """Bit i set: limit ``LIMITS[i]`` is crossed. ``bounds``: box lo (3), box hi (3), speed
+    max, descent max, force max, joint lo (7), joint hi (7)."""
     out = 0
     for i in range(3):
         if not bounds[i] <= x[i] <= bounds[3 + i]:  # NaN counts as outside
             out |= 1
-    if not xd[0] * xd[0] + xd[1] * xd[1] + xd[2] * xd[2] <= speed_max * speed_max:
+    if not xd[0] * xd[0] + xd[1] * xd[1] + xd[2] * xd[2] <= bounds[6] * bounds[6]:
         out |= 2
-    if not f[0] * f[0] + f[1] * f[1] + f[2] * f[2] <= bounds[6] * bounds[6]:
+    if not xd[2] >= -bounds[7]:
         out |= 4
+    if not f[0] * f[0] + f[1] * f[1] + f[2] * f[2] <= bounds[8] * bounds[8]:
+        out |= 8
     for j in range(7):
-        if not bounds[7 + j] <= q[j] <= bounds[14 + j]:
-            out |= 8
-        if not abs(dq[j]) <= _DQ_MAX[j]:
+        if not bounds[9 + j] <= q[j] <= bounds[16 + j]:
             out |= 16
+        if not abs(dq[j]) <= _DQ_MAX[j]:
+            out |= 32
     if clamped:
-        out |= 32
+        out |= 64
     return out
 
 
@@ -104,7 +133,14 @@ class Safety:
         self.box_lo, self.box_hi = c + np.asarray(cfg.box_lo_m), c + np.asarray(cfg.box_hi_m)
         m = cfg.joint_margin_rad
         self._bounds = np.concatenate(
-            [self.box_lo, self.box_hi, [cfg.force_max_n], q_lo + m, q_hi - m]
+            [
+                self.box_lo,
+                self.box_hi,
+                [cfg.speed_max_m_s, cfg.descent_max_m_s],
+                [cfg.force_max_n],
+                q_lo + m,
+                q_hi - m,
+            ]  # fmt: skip
         )
         self.weight = 0.0
         self.x_hold = c.copy()
@@ -118,23 +154,21 @@ class Safety:
         clamped to a joint's limit); the limits newly crossed this tick."""
         if not self.cfg.enabled:
             return []
-        now = crossed(x, xd, f, q, dq, clamped, self._bounds, self.cfg.speed_max_m_s)
+        now = crossed(x, xd, f, q, dq, clamped, self._bounds)
         new = now & ~self._was
         self._was = now
-        names = []
-        if now:
-            if new:  # hold where it crossed, inside the box (NaN: the box's centre)
+        names = [name for i, name in enumerate(LIMITS) if new >> i & 1] if new else []
+        for name in names:
+            self.counts[name] += 1
+            if self.first_s[name] is None:
+                self.first_s[name] = t
+        if now & HOLDS:
+            if new & HOLDS:  # hold where it crossed, inside the box (NaN: the box's centre)
                 held = np.clip(x, self.box_lo + 0.01, self.box_hi - 0.01)
                 ok = np.isfinite(held)
                 self.x_hold = np.where(ok, held, 0.5 * (self.box_lo + self.box_hi))
             self._calm_s = 0.0
             self.weight = 1.0
-            for i, name in enumerate(LIMITS):
-                if new >> i & 1:
-                    self.counts[name] += 1
-                    if self.first_s[name] is None:
-                        self.first_s[name] = t
-                    names.append(name)
             return names
         self._calm_s += dt
         if self.weight > 0.0 and self._calm_s > self.cfg.hold_s:
@@ -142,12 +176,27 @@ class Safety:
         return names
 
     def blend(self, u: np.ndarray, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
-        """``u`` with the compliant hold blended in (in place): (1 − s) u + s f_hold."""
+        """``u`` with the compliant hold blended in (in place): (1 − s) u + s f_hold, and its
+        push down onto the table (−z) limited to ``press_max_n``, like an effort limit: a
+        controller that asks for more (a stiff spring stretched by a delayed peer) cannot
+        drive the tool into the table past it; the crossing itself is seen on the measured
+        force. A held arm is let go only to a calm command: while ``u`` asks more than
+        ``press_max_n`` the hold goes on (a coupling to a peer far away would otherwise throw
+        the arm at the table the moment it resumes)."""
+        cfg = self.cfg
+        if not cfg.enabled:
+            return u
         s = self.weight
         if s > 0.0:
-            g = self.cfg.hold
+            u0, u1, u2 = u.tolist()
+            if u0 * u0 + u1 * u1 + u2 * u2 > cfg.press_max_n * cfg.press_max_n:
+                self._calm_s = 0.0
+                s = self.weight = 1.0
+            g = cfg.hold
             u *= 1.0 - s
             u += s * (g.k_n_m * (self.x_hold - x) - g.d_n_s_m * xd)
+        if u[2] < -cfg.press_max_n:
+            u[2] = -cfg.press_max_n
         return u
 
     def summary(self) -> dict:
@@ -160,9 +209,9 @@ def log_crossings(role: str, names: list[str], safety: Safety, t: float) -> None
     for name in names:
         n = safety.counts[name]
         if n <= 5 or n % 10 == 0:
-            log.warning(
-                "%s: %s limit crossed at t = %.2f s (%d so far): compliant hold", role, name, t, n
-            )
+            then = "counted" if name == "torque" else "compliant hold"
+            log.warning("%s: %s limit crossed at t = %.2f s (%d so far): %s", role, name, t, n,
+                        then)  # fmt: skip
 
 
 @dataclass(frozen=True)

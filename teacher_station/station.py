@@ -15,6 +15,7 @@ import numpy as np
 from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.passivity import TeacherPassivity
+from common.reach import check_reach
 from common.robot import Robot
 from common.safety import ReleaseBrake, Safety, log_crossings
 from common.scenario import Scenario
@@ -54,6 +55,7 @@ class TeacherStation(StationClock):
         self.scenario = scenario
         start = (scenario.center[0], scenario.center[1], cfg.start_z_m)
         self.robot = Robot(cfg.panda, cfg.scene, cfg.posture, start)
+        check_reach(scenario, start[2], cfg.safety.reach_fraction, dyn=self.robot.dyn)
         self.dt = self.robot.dt
         self.k = 0
         self.clock_origin = 0.0  # see clock()

@@ -315,6 +315,10 @@ def demo(
     try:
         scn_path = scenario or default_scenario_path()
         scn = load_scenario(scn_path)
+        t_cfg = load_config(TeacherConfig, config, "teacher")
+        from common.reach import check_reach
+
+        check_reach(scn, t_cfg.start_z_m, t_cfg.safety.reach_fraction, t_cfg.panda)
         profile = parse_profile(netem) if netem else None
         _tdpa_sets(tdpa)  # validates
         session = session or f"demo-{uuid.uuid4().hex[:8]}"
@@ -401,6 +405,9 @@ def experiment(
         scn = load_scenario(scn_path)
         s_cfg = load_config(StudentConfig, config, "student", set_student or ())
         t_cfg = load_config(TeacherConfig, config, "teacher", set_teacher or ())
+        from common.reach import check_reach
+
+        check_reach(scn, t_cfg.start_z_m, t_cfg.safety.reach_fraction, t_cfg.panda)
         runs = sweep(list(netem or ()), tdpa, seeds)
         all_results = run_experiment(
             scn_path,

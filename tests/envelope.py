@@ -4,16 +4,27 @@ must learn. Each draw is a scenario dict (SPEC §5) with the skill's true base f
 The envelope: base frequency 0.8-4 rad/s; amplitudes 2-12 cm on each moving axis; ellipses,
 lines along any direction in the plane, 1:2 and 1:3 Lissajous figures on either axis; contact
 force oscillating at ω, 2ω or 3ω (or a mix), mean 4-20 N, swing up to 80% of the mean;
-operator stiffness 300-1000 N/m, damping 20-60 N s/m; demonstrations of 30-50 s.
+operator stiffness 300-1000 N/m, damping 20-60 N s/m; demonstrations of 30-50 s; and the
+motion one the Panda can follow (its joint speed limits, :mod:`common.reach`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
+from common.dynamics import PandaDynamics
+from common.panda import PandaConfig
+from common.reach import joint_speed_fraction
+from common.safety import SafetyConfig
+from common.scenario import parse_scenario
+from common.task_control import R_TOOL_DOWN
+
 KINDS = ("ellipse", "line", "lissajous")
+CENTRE = (0.45, 0.0)
+Z = 0.22  # the handle's height (TeacherConfig.start_z_m)
 
 
 def _amp(rng) -> float:
@@ -69,13 +80,34 @@ def draw_skill(rng, name: str, kind: str | None = None) -> tuple[dict, str]:
     return skill, f"{name}: {shape}, ω {omega:.2f} rad/s, {force}"
 
 
+def reachable(skill: dict, fraction: float = SafetyConfig().reach_fraction) -> bool:
+    """Whether the Panda can follow the skill's motion (:mod:`common.reach`): the envelope's
+    fastest corners (12 cm at 3 × 4 rad/s, 1.4 m/s) are beyond its joint speed limits."""
+    spec = parse_scenario({"name": "one", "center": list(CENTRE), "skill": [skill]}, "draw")
+    return joint_speed_fraction(_dyn(), spec.skills[0], CENTRE, Z, _q0())[0] <= fraction
+
+
+@functools.cache
+def _dyn() -> PandaDynamics:
+    return PandaDynamics(PandaConfig())
+
+
+@functools.cache
+def _q0() -> np.ndarray:
+    start = np.array([CENTRE[0], CENTRE[1], Z])
+    return _dyn().inverse_kinematics(start, R_TOOL_DOWN, np.array(PandaConfig().q_nominal))
+
+
 def draw_scenario(seed: int, n_skills: int, kinds=None) -> tuple[dict, list[str]]:
-    """A scenario of ``n_skills`` drawn skills with a drawn operator (``kinds``: one kind per
-    skill, else drawn)."""
+    """A scenario of ``n_skills`` drawn skills the Panda can follow, with a drawn operator
+    (``kinds``: one kind per skill, else drawn)."""
     rng = np.random.default_rng(seed)
     skills, lines = [], []
     for i in range(n_skills):
-        skill, line = draw_skill(rng, f"D{i + 1}", None if kinds is None else kinds[i])
+        while True:
+            skill, line = draw_skill(rng, f"D{i + 1}", None if kinds is None else kinds[i])
+            if reachable(skill):
+                break
         skills.append(skill)
         lines.append(line)
     operator = {
@@ -85,7 +117,7 @@ def draw_scenario(seed: int, n_skills: int, kinds=None) -> tuple[dict, list[str]
     lines.append(f"operator {operator['stiffness']:.0f} N/m, {operator['damping']:.0f} N s/m")
     scenario = {
         "name": f"drawn-{seed}",
-        "center": [0.45, 0.0],
+        "center": list(CENTRE),
         "operator": operator,
         "skill": skills,
     }

@@ -118,11 +118,11 @@ def test_demo_runs_two_processes_and_writes_results(tmp_path):
 @pytest.mark.integration
 def test_demo_exits_non_zero_with_the_reason_when_a_station_dies(tmp_path):
     cfg = tmp_path / "cfg.toml"
-    cfg.write_text("[teacher]\nrender_gain = 7.0\n")  # only the teacher refuses it
+    cfg.write_text("[student]\ntrace_hz = 0.0\n")  # only the student refuses it
     result = run_cli("demo", "--duration", "3", "--out", str(tmp_path / "d"), "--config", str(cfg))
     assert result.returncode != 0
     text = result.stdout + result.stderr
-    assert "teacher station exited" in text and "render_gain" in text
+    assert "student station exited" in text and "trace_hz" in text
 
 
 def test_experiment_writes_results_per_run_and_a_summary(tmp_path):

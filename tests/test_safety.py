@@ -122,12 +122,50 @@ def test_a_fast_arm_is_braked_to_rest_inside_its_hold():
 def test_pressing_past_the_force_limit_lets_the_contact_go():
     start = (0.45, 0.0, 0.205)
     robot = free_arm(start, table=True)
-    safety = Safety(SafetyConfig(force_max_n=40.0), start, *robot.dyn.joint_limits)
+    # the press limit and the descent limit would stop it first: off for this test
+    cfg = SafetyConfig(force_max_n=40.0, press_max_n=100.0, descent_max_m_s=1.0)
+    safety = Safety(cfg, start, *robot.dyn.joint_limits)
     drive(robot, safety, [0.0, 0.0, -90.0], 1.0)
     assert safety.counts["force"] >= 1
     robot.sense()
     # while held the press is gone: the arm rests on the table with far less than the limit
     assert float(np.linalg.norm(robot.contact_force())) < 20.0
+
+
+def sensed_normal_force(press_n, table_gap_m, seconds, cfg):
+    """Largest sensed normal force of an arm pushed down with ``press_n`` from
+    ``table_gap_m`` above the table, through the safety layer."""
+    start = (0.45, 0.0, 0.20 + table_gap_m)
+    robot = free_arm(start, table=True)
+    safety = Safety(cfg, start, *robot.dyn.joint_limits)
+    f_max = 0.0
+    for k in range(int(seconds * 1000)):
+        robot.sense()
+        f = robot.contact_force()
+        f_max = max(f_max, abs(float(f[2])))
+        safety.step(k * robot.dt, robot.dt, robot.x, robot.xd, f, robot.q, robot.dq,
+                    robot.clamped)  # fmt: skip
+        robot.command(safety.blend(np.array([0.0, 0.0, -press_n]), robot.x, robot.xd))
+        robot.step()
+    return f_max, safety
+
+
+def test_a_controller_cannot_press_the_tool_into_the_table_past_the_press_limit():
+    cfg = SafetyConfig()
+    f_max, safety = sensed_normal_force(150.0, 0.003, 1.0, cfg)
+    assert f_max < 1.2 * cfg.press_max_n, f_max  # 150 N asked; the sponge bottoms at 55-60 N
+    off, _ = sensed_normal_force(150.0, 0.003, 1.0, SafetyConfig(enabled=False))
+    assert off > 2.0 * cfg.press_max_n  # what the same command does without the layer
+
+
+def test_an_arm_falling_towards_the_table_is_stopped_before_it_hits_it():
+    # 40 N down from 8 cm above: it reaches 0.6 m/s, bottoms the sponge out (> 200 N) unheld
+    cfg = SafetyConfig()
+    f_max, safety = sensed_normal_force(40.0, 0.08, 1.5, cfg)
+    assert safety.counts["descent"] >= 1  # held; let go to the same fall, held again
+    assert f_max < 5.0, f_max  # held above the table: it never touches it
+    off, _ = sensed_normal_force(40.0, 0.08, 1.5, SafetyConfig(enabled=False))
+    assert off > 100.0, off
 
 
 def test_a_crossing_is_counted_once_and_the_command_comes_back_after_the_hold():
@@ -158,6 +196,7 @@ def test_a_crossing_is_counted_once_and_the_command_comes_back_after_the_hold():
     "name, kwargs",
     [
         ("speed", {"xd": [2.0, 0.0, 0.0]}),
+        ("descent", {"xd": [0.0, 0.0, -0.3]}),
         ("force", {"f": [0.0, 0.0, -90.0]}),
         ("joint_position", {"q": [0.0, 0.0, 0.0, 0.995, 0.0, 0.0, 0.0]}),
         ("joint_velocity", {"dq": [0.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.0]}),
@@ -175,6 +214,7 @@ def test_each_limit_is_named_with_its_first_time(name, kwargs):
     assert summary[name] == {"count": 1, "t_s": 1.5}
     assert all(summary[other]["count"] == 0 for other in LIMITS if other != name)
     assert np.all(np.isfinite(safety.x_hold))
+    assert safety.weight == (0.0 if name == "torque" else 1.0)  # a clamp holds nothing
 
 
 def test_disabled_safety_never_holds():

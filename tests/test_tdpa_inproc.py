@@ -3,7 +3,8 @@ channel, both stations in one process, with the passivity controllers off and on
 
 Measured (20 s of S1): the plain coupling at the default gains keeps its force swing at 4.5 N
 (std, the demonstrated ±6 N) at 10 ms one way; at 20 ms it falls into a limit cycle that
-generates energy (channel −14 J, swing 14 N); from 40 ms it diverges (> 200 N). With TDPA on:
+generates energy (channel −14 J, swing 14 N); from 40 ms it runs away until the safety layer
+holds the arms (it left the 200 N bound before there was one). With TDPA on:
 swing 4.7 N at 50 ms, 5.0 N at 100 ms, bounded (max 53 N) at 350 ms. 100 ms is tested here.
 """
 
@@ -41,15 +42,19 @@ def force_swing(trace: dict, t0: float, t1: float) -> float:
 
 
 @pytest.mark.slow
-def test_without_tdpa_a_100ms_channel_generates_energy_and_diverges(paper):
+def test_without_tdpa_a_100ms_channel_generates_energy_and_the_safety_layer_stops_it(paper):
     results, trace = teleop_run(paper, 100.0, tdpa=False)
     pas = results["passivity"]
     assert results["tdpa"] is False
-    assert pas["diverged"], pas  # the contact force left its 200 N bound
-    assert pas["min_channel_energy_j"] < -10.0  # the channel put out energy it never took in
+    assert pas["min_channel_energy_j"] < -2.5  # the channel put out energy it never took in
     assert pas["dissipated_j"] == 0.0
-    # and the oscillation is far from the fast channel's ±5 N
-    assert force_swing(trace, 10.0, DURATION_S) > 20.0
+    # the loop runs away until a limit of the student's arm is crossed; held there, it rests
+    # (the force left its 200 N bound before the safety layer)
+    student = results["safety"]["student"]
+    assert sum(v["count"] for k, v in student.items() if k != "torque") >= 1
+    assert not pas["diverged"], pas
+    assert np.abs(trace["f_ext"]).max() < 100.0
+    assert force_swing(trace, 10.0, DURATION_S) < 1.0
 
 
 @pytest.mark.slow

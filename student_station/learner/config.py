@@ -34,7 +34,9 @@ class AFOConfig:
     # a quarter of it on ω damps the loop (ζ ≈ 0.45) and keeps the pull-in fast.
     omega_gain: float = 0.25
     omega0_rad_s: float = 2.0  # initial ω of every oscillator
-    omega_min_rad_s: float = 1.0  # lower bound (P1: Ω is a denominator in (9), (16))
+    # lower bound (P1: Ω is a denominator in (9), (16)); P1's 1 rad/s is above the slowest
+    # skills a person teaches (SPEC §14: 0.8 rad/s), which it pinned to a harmonic
+    omega_min_rad_s: float = 0.5
     omega_max_rad_s: float = 20.0
     error_full: float = 0.5  # normalised error at which ν, μ reach their maximum
     amplitude_floor: tuple[float, float] = (0.002, 0.2)  # motion m, force N: below, no signal
