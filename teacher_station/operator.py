@@ -37,6 +37,16 @@ class OperatorConfig:
     # contact is felt a round trip later.
     reach_m: float = 0.1
     reach_stiffness: float = 1000.0
+    # A person watches the handle and corrects their hand until it draws the shape: the hand's
+    # x-y target is the shape plus a periodic correction, adapted from the handle's error at
+    # each harmonic of the shape with a time constant of this many periods (0: no correction),
+    # through their sense of the handle (a mass of handle_mass_kg on their hand's spring and
+    # damper: the correction needed is the error divided by that response, which turns by
+    # more than 90° above the hand's resonance, where a plain correction would grow).
+    # Without it the hand on the 8 kg handle (an operator of 300-1000 N/m) draws the shape
+    # up to 25% too large at 3.5 rad/s, and the student learns that.
+    correct_periods: float = 2.0
+    handle_mass_kg: float = 8.0  # the teacher's shaped apparent mass (ShapingConfig)
 
     def __post_init__(self) -> None:
         if not (_is_real(self.approach_s) and self.approach_s >= 0.0):
@@ -49,6 +59,16 @@ class OperatorConfig:
             raise ConfigError(
                 "operator.reach_stiffness: must be a number in [0, 1e5] N/m, got "
                 f"{self.reach_stiffness!r}"
+            )
+        if not (_is_real(self.correct_periods) and 0.0 <= self.correct_periods <= 100.0):
+            raise ConfigError(
+                "operator.correct_periods: must be a number in [0, 100], got "
+                f"{self.correct_periods!r}"
+            )
+        if not (_is_real(self.handle_mass_kg) and 0.1 <= self.handle_mass_kg <= 100.0):
+            raise ConfigError(
+                "operator.handle_mass_kg: must be a number in [0.1, 100] kg, got "
+                f"{self.handle_mass_kg!r}"
             )
         zd = self.z_damping
         if zd is not None and not (_is_real(zd) and 0.0 <= zd <= 1e3):
@@ -109,6 +129,9 @@ class ScriptedOperator:
         self._grasp_skill = -1
         self._x_grasp = (0.0, 0.0)
         self._z_grasp = 0.0
+        self._corr = np.zeros((2, 2, MAX_CORRECTED))  # x, y rows: cos, sin of harmonics 1..
+        self._corr_value, self._corr_rate = np.zeros(2), np.zeros(2)
+        self._t_last = 0.0
 
     def _locate(self, t: float) -> int:
         for i, (t0, _, t1) in enumerate(self._windows):
@@ -122,6 +145,8 @@ class ScriptedOperator:
         if i < 0:
             return OperatorOutput(np.zeros(3), np.array(x_t, dtype=float), -1, 0.0, False)
         skill = self.scenario.skills[i]
+        dt = min(max(t - self._t_last, 0.0), 0.05)  # since the last step (0 at a jump)
+        self._t_last = t
         theta = skill.omega * (t - skill.t_start)
         if t >= skill.t_hands_off:
             return OperatorOutput(np.zeros(3), np.array(x_t, dtype=float), i, theta, False)
@@ -129,6 +154,7 @@ class ScriptedOperator:
             self._grasp_skill = i
             self._x_grasp = (float(x_t[0]), float(x_t[1]))
             self._z_grasp = float(x_t[2])
+            self._corr[:] = 0.0
         shape = self._shapes[i]
         value, rate = np.empty(3), np.empty(3)  # x, y offsets and fz; their rates d/dt
         fourier(theta, skill.omega, shape.k, shape.mean, shape.cos, shape.sin, value, rate)
@@ -140,6 +166,15 @@ class ScriptedOperator:
         else:
             w, w_rate = 1.0, 0.0
         (px, py, pz), (vhx, vhy, vhz) = x_t.tolist(), xd_t.tolist()
+        if self.cfg.correct_periods > 0.0 and w >= 1.0:  # watching the handle, correcting
+            gain = skill.omega / (math.pi * self.cfg.correct_periods) * dt
+            hand = (self.stiffness, self.damping, self.cfg.handle_mass_kg)
+            correct(
+                theta, skill.omega, tx - px, ty - py, gain, min(len(shape.k), MAX_CORRECTED),
+                *hand, self._corr, self._corr_value, self._corr_rate,
+            )  # fmt: skip
+            (cx, cy), (crx, cry) = self._corr_value.tolist(), self._corr_rate.tolist()
+            tx, ty, rx, ry = tx + cx, ty + cy, rx + crx, ry + cry
         gx, gy = self._x_grasp
         x_hand = ((1.0 - w) * gx + w * tx, (1.0 - w) * gy + w * ty)
         xd_hand = (w * rx + w_rate * (tx - gx), w * ry + w_rate * (ty - gy))
@@ -156,6 +191,35 @@ class ScriptedOperator:
             ]
         )
         return OperatorOutput(f_h, np.array([x_hand[0], x_hand[1], pz]), i, theta, True)
+
+
+MAX_CORRECTED = 4  # harmonics of the shape the hand corrects
+
+
+@kernel("void(f8, f8, f8, f8, f8, i8, f8, f8, f8, f8[:, :, ::1], f8[::1], f8[::1])")
+def correct(theta, omega, e_x, e_y, gain, n, k_h, d_h, m_h, corr, value, rate):
+    """The hand's periodic correction c = Σ a_k cos kθ + b_k sin kθ per axis, C_k = a_k − j b_k
+    updated by C_k += gain · E_k / G_k: E_k = 2 e (cos kθ − j sin kθ) the handle's error at
+    harmonic k, G_k = (K + jkωD) / (K − m (kω)² + jkωD) the handle's response to the hand (a
+    Newton step of least mean squares: it converges whatever G's phase); then its value and
+    rate d/dt into ``value``, ``rate`` (x, y)."""
+    for r in range(2):
+        e = e_x if r == 0 else e_y
+        v = 0.0
+        dv = 0.0
+        for j in range(n):
+            k = j + 1.0
+            c, s = math.cos(k * theta), math.sin(k * theta)
+            w = k * omega
+            num = complex(k_h, w * d_h)
+            g = num / complex(k_h - m_h * w * w, w * d_h)
+            step = gain * complex(e * c, -e * s) / g
+            corr[r, 0, j] += step.real
+            corr[r, 1, j] -= step.imag
+            v += corr[r, 0, j] * c + corr[r, 1, j] * s
+            dv += k * (corr[r, 1, j] * c - corr[r, 0, j] * s)
+        value[r] = v
+        rate[r] = omega * dv
 
 
 @kernel("void(f8, f8, f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1])")

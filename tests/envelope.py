@@ -122,3 +122,31 @@ def draw_scenario(seed: int, n_skills: int, kinds=None) -> tuple[dict, list[str]
         "skill": skills,
     }
     return scenario, lines
+
+
+def _series(axis: dict) -> str:
+    def show(value):
+        return [round(v, 4) for v in value] if isinstance(value, list) else round(value, 3)
+
+    parts = [f"{key} = {show(axis[key])!r}" for key in ("mean", "cos", "sin") if key in axis]
+    return "{ " + ", ".join(parts) + " }"
+
+
+def to_toml(scenario: dict, lines: list[str]) -> str:
+    """The scenario as a TOML file (SPEC §5), each skill's description as its comment."""
+    out = [f"# Drawn from the envelope of SPEC §14 by tests/envelope.py ({scenario['name']}).",
+           f'name = "{scenario["name"]}"', f"center = {list(scenario['center'])!r}", "",
+           "[operator]  # " + lines[-1]]  # fmt: skip
+    out += [f"{key} = {value:.1f}" for key, value in scenario["operator"].items()]
+    for skill, line in zip(scenario["skill"], lines, strict=False):
+        out += ["", f"[[skill]]  # {line}", f'name = "{skill["name"]}"']
+        out += [f"{key} = {skill[key]:.3f}" for key in ("omega", "demo", "hands_off")]
+        out += [f"{axis} = {_series(skill[axis])}" for axis in ("x", "y", "fz")]
+    return "\n".join(out) + "\n"
+
+
+if __name__ == "__main__":  # python tests/envelope.py SEED N_SKILLS > scenario.toml
+    import sys
+
+    data, described = draw_scenario(int(sys.argv[1]), int(sys.argv[2]))
+    print(to_toml(data, described), end="")

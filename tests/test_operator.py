@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from common.errors import ConfigError
-from common.scenario import Scenario, load_scenario
+from common.scenario import Scenario, load_scenario, parse_scenario
 from teacher_station.operator import OperatorConfig, ScriptedOperator, smoothstep
 
 PAPER = Path(__file__).resolve().parent.parent / "scenarios" / "paper.toml"
@@ -26,8 +26,11 @@ def shape_xy(scenario: Scenario, i: int, t: float) -> tuple[np.ndarray, np.ndarr
     return np.array(scenario.center) + s.position(theta), s.omega * s.position_rate(theta)
 
 
+PLAIN = OperatorConfig(correct_periods=0.0)  # the hand's law without its correction
+
+
 def test_spring_damper_law_mid_demo(paper):
-    op = ScriptedOperator(paper)
+    op = ScriptedOperator(paper, PLAIN)
     x0 = np.array([0.4, 0.02, 0.1])
     op.step(0.0, x0, np.zeros(3))  # grasp
     t = 10.0
@@ -67,7 +70,7 @@ def test_the_arm_stiffens_beyond_its_reach(paper):
 
 
 def test_approach_starts_at_grasp_and_ramps_smoothly(paper):
-    op = ScriptedOperator(paper)
+    op = ScriptedOperator(paper, PLAIN)
     x_grasp = np.array([0.40, 0.05, 0.2])
     dt = 1e-3
     ts = np.arange(0.0, 1.5, dt)
@@ -89,7 +92,7 @@ def test_approach_starts_at_grasp_and_ramps_smoothly(paper):
     np.testing.assert_allclose(f[-1, :2], 600.0 * (target - x_grasp[:2]) + 40.0 * rate, atol=1e-9)
     assert f[-1, 2] == pytest.approx(paper.skills[0].fz.value(2.4 * t))
     # halfway through the approach the z force is exactly half the demonstrated one
-    out = ScriptedOperator(paper)
+    out = ScriptedOperator(paper, PLAIN)
     out.step(0.0, x_grasp, np.zeros(3))
     mid = out.step(0.5, x_grasp, np.zeros(3))
     assert mid.f_h[2] == pytest.approx(0.5 * paper.skills[0].fz.value(2.4 * 0.5))
@@ -187,3 +190,42 @@ def test_point_mass_follows_the_demonstrated_circle(paper):
     assert abs(np.mean(radii) - 0.08) < 0.003
     turned = np.unwrap(angles)
     assert turned[-1] - turned[0] < -2 * np.pi  # more than a full turn, clockwise
+
+
+def drawn_by_a_handle(omega, x_axis, cfg, stiffness=400.0, damping=25.0, mass=8.0, seconds=30.0):
+    """A free 8 kg handle (the teacher's shaped mass) in the plane, moved by the operator's hand
+    only; the RMS distance of its path from the shape over the last 3 periods."""
+    scenario = parse_scenario(
+        {
+            "name": "one",
+            "center": [0.0, 0.0],
+            "operator": {"stiffness": stiffness, "damping": damping},
+            "skill": [{"name": "A", "omega": omega, "demo": seconds, "hands_off": 1.0,
+                       "x": x_axis, "y": {"sin": [0.05]}, "fz": {"mean": -5.0}}],
+        },
+        "test",
+    )  # fmt: skip
+    op = ScriptedOperator(scenario, cfg)
+    x, v, dt = np.zeros(3), np.zeros(3), 1e-3
+    err = []
+    for k in range(int(seconds / dt)):
+        t = k * dt
+        f = op.step(t, x, v).f_h
+        v[:2] += dt * f[:2] / mass  # semi-implicit Euler of the handle
+        x[:2] += dt * v[:2]
+        if t > seconds - 3 * 2 * np.pi / omega:
+            target, _ = shape_xy(scenario, 0, t)
+            err.append(np.linalg.norm(x[:2] - target))
+    return float(np.sqrt(np.mean(np.square(err))))
+
+
+@pytest.mark.parametrize(
+    "omega, x_axis",
+    [(2.4, {"cos": [0.08]}), (3.5, {"cos": [0.10]}), (2.5, {"sin": [0.0, 0.0, 0.04]})],
+    ids=["circle at 2.4", "ellipse at 3.5", "1:3 figure (7.5 rad/s: above the hand's resonance)"],
+)
+def test_the_hand_corrects_until_the_handle_draws_the_shape(omega, x_axis):
+    plain = drawn_by_a_handle(omega, x_axis, PLAIN)
+    corrected = drawn_by_a_handle(omega, x_axis, OperatorConfig())
+    assert plain > 0.004  # the hand's spring alone: the handle strays from the shape
+    assert corrected < 0.05 * plain, (plain, corrected)

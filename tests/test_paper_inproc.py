@@ -23,6 +23,17 @@ pytestmark = pytest.mark.slow
 
 P1_CYCLES = {"S1": 6, "S2": 6, "S3": 3, "S4": 6, "S5": 6}  # P1 §4.2, Fig. 4
 
+# The deterministic run's own figures (seed 0, `teleteach experiment --transport inproc`):
+# cycles to learn, |Ω/ω − 1| (%), hands-off motion (mm) and force (N) RMSE. Each is held to 1.5×
+# its value (Ω: 1.5× or 0.2 points, whichever is larger), so that a 2× regression fails.
+MEASURED = {
+    "S1": (4.87, 0.111, 3.99, 1.174),
+    "S2": (4.92, 0.377, 3.05, 1.221),
+    "S3": (6.15, 0.156, 5.09, 0.698),
+    "S4": (3.63, 0.183, 2.45, 0.672),
+    "S5": (4.12, 0.750, 4.45, 0.511),
+}
+
 
 @pytest.fixture(scope="module")
 def paper_run(paper_runs):
@@ -61,6 +72,20 @@ def test_all_five_skills_are_learned_within_eight_cycles(paper_run):
         assert s["learned"], s
         assert s["cycles_to_learn"] <= 8.0, s
         assert abs(s["omega_learned"] / s["omega_true"] - 1.0) <= 0.03, s  # S3 included
+
+
+def test_no_figure_of_the_deterministic_run_regresses(paper_run):
+    _, results = paper_run
+    for s in results["skills"]:
+        cycles, omega_pct, motion_mm, force_n = MEASURED[s["name"]]
+        assert s["cycles_to_learn"] <= 1.5 * cycles, s
+        assert 100 * abs(s["omega_learned"] / s["omega_true"] - 1) <= max(1.5 * omega_pct, 0.2), s
+        assert 1e3 * s["motion_rmse_m"] <= 1.5 * motion_mm, s
+        assert s["force_rmse_n"] <= 1.5 * force_n, s
+    assert 1e3 * results["teleop"]["xy_rmse_m"] <= 1.5 * 4.11  # teleoperation tracking
+    assert results["teleop"]["force_rmse_n"] <= 1.5 * 5.54
+    for role in ("teacher", "student"):  # no safety limit is ever crossed on the paper's skills
+        assert not any(v["count"] for k, v in results["safety"][role].items() if k != "releases")
 
 
 def test_eta_drops_below_0_1_at_each_skill_change(paper_run):
