@@ -100,15 +100,11 @@ class _Shape(NamedTuple):
     mean: np.ndarray  # (3,)
     cos: np.ndarray  # (3, n)
     sin: np.ndarray  # (3, n)
-    reach: np.ndarray  # (2,) x, y: the largest amplitude of each harmonic's correction, m
 
     @classmethod
     def of(cls, skill: SkillSpec) -> _Shape:
         mean, cos, sin = (np.ascontiguousarray(a, dtype=float) for a in skill.coefficients())
-        # a person corrects by at most the shape's own size: against a handle that does not
-        # follow (held by its safety layer) the correction would otherwise wind up without end
-        reach = np.abs(cos[:2]).sum(axis=1) + np.abs(sin[:2]).sum(axis=1)
-        return cls(np.arange(1.0, cos.shape[1] + 1.0), mean, cos, sin, reach)
+        return cls(np.arange(1.0, cos.shape[1] + 1.0), mean, cos, sin)
 
 
 class ScriptedOperator:
@@ -175,7 +171,7 @@ class ScriptedOperator:
             hand = (self.stiffness, self.damping, self.cfg.handle_mass_kg)
             correct(
                 theta, skill.omega, tx - px, ty - py, gain, min(len(shape.k), MAX_CORRECTED),
-                *hand, shape.reach, self._corr, self._corr_value, self._corr_rate,
+                *hand, self._corr, self._corr_value, self._corr_rate,
             )  # fmt: skip
             (cx, cy), (crx, cry) = self._corr_value.tolist(), self._corr_rate.tolist()
             tx, ty, rx, ry = tx + cx, ty + cy, rx + crx, ry + cry
@@ -200,13 +196,13 @@ class ScriptedOperator:
 MAX_CORRECTED = 4  # harmonics of the shape the hand corrects
 
 
-@kernel("void(f8, f8, f8, f8, f8, i8, f8, f8, f8, f8[::1], f8[:, :, ::1], f8[::1], f8[::1])")
-def correct(theta, omega, e_x, e_y, gain, n, k_h, d_h, m_h, reach, corr, value, rate):
+@kernel("void(f8, f8, f8, f8, f8, i8, f8, f8, f8, f8[:, :, ::1], f8[::1], f8[::1])")
+def correct(theta, omega, e_x, e_y, gain, n, k_h, d_h, m_h, corr, value, rate):
     """The hand's periodic correction c = Σ a_k cos kθ + b_k sin kθ per axis, C_k = a_k − j b_k
     updated by C_k += gain · E_k / G_k: E_k = 2 e (cos kθ − j sin kθ) the handle's error at
     harmonic k, G_k = (K + jkωD) / (K − m (kω)² + jkωD) the handle's response to the hand (a
-    Newton step of least mean squares: it converges whatever G's phase), each |C_k| kept
-    within ``reach`` of its axis; then its value and rate d/dt into ``value``, ``rate``."""
+    Newton step of least mean squares: it converges whatever G's phase); then its value and
+    rate d/dt into ``value``, ``rate`` (x, y)."""
     for r in range(2):
         e = e_x if r == 0 else e_y
         v = 0.0
@@ -218,11 +214,8 @@ def correct(theta, omega, e_x, e_y, gain, n, k_h, d_h, m_h, reach, corr, value, 
             num = complex(k_h, w * d_h)
             g = num / complex(k_h - m_h * w * w, w * d_h)
             step = gain * complex(e * c, -e * s) / g
-            a, b = corr[r, 0, j] + step.real, corr[r, 1, j] - step.imag
-            size = math.hypot(a, b)
-            if size > reach[r]:
-                a, b = a * reach[r] / size, b * reach[r] / size
-            corr[r, 0, j], corr[r, 1, j] = a, b
+            corr[r, 0, j] += step.real
+            corr[r, 1, j] -= step.imag
             v += corr[r, 0, j] * c + corr[r, 1, j] * s
             dv += k * (corr[r, 1, j] * c - corr[r, 0, j] * s)
         value[r] = v
