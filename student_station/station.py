@@ -177,9 +177,11 @@ class StudentStation(StationClock):
         span = (1 + self._coasted) * self.dt
         self._coasted = 0
         self._shaping = self.shaper.step(robot.dyn, xd, span)
-        # nothing is demonstrated while the teacher is away: learning is frozen (η = 1 for it);
-        # the reference spans the ticks coasted through too, so the learner keeps real time
-        ref = self.reference.step(x, xd, self.f_ext, self.eta if link.present else 1.0, span)
+        # nothing is demonstrated while the teacher is away or the arm is held by its safety
+        # layer: learning is frozen (η = 1 for it); the reference spans the ticks coasted
+        # through too, so the learner keeps real time
+        demonstrating = link.present and self.safety.weight == 0.0
+        ref = self.reference.step(x, xd, self.f_ext, self.eta if demonstrating else 1.0, span)
         if not finite(ref.x_ref, ref.xd_ref, ref.xdd_ref, ref.f_ref, ref.omega):
             # never let it reach the controller
             self.bad_references += 1

@@ -250,3 +250,24 @@ def test_the_release_brake_engages_only_after_the_hand_has_let_go():
     assert brake.releases == 1
     assert brake.step(np.zeros(3), 1.0, dt) == 0.0  # the student leads: the handle follows it
     assert brake.step(held, 0.0, dt) == 0.0  # grabbed again: free at once
+
+
+def test_a_student_held_by_its_safety_layer_learns_nothing_from_the_hold(paper):
+    """Held by its safety layer mid-demonstration, the student's learner stands still: the held
+    motion is not a demonstration."""
+    from student_station.config import StudentConfig
+    from tests.test_teleop_inproc import Pair, only_s1
+
+    pair = Pair(only_s1(paper), StudentConfig())
+    pair.run(3.0)  # coupled and learning
+    learner = pair.student.reference.learner
+    w_before = learner.rls.W.copy()
+    pair.run(0.2)
+    assert not np.array_equal(learner.rls.W, w_before)  # it was learning
+    safety = pair.student.safety
+    zero3, zero7 = np.zeros(3), np.zeros(7)
+    safety.step(3.2, 0.001, np.array([9.0, 0.0, 0.2]), zero3, zero3, zero7, zero7, False)
+    w_held = learner.rls.W.copy()
+    pair.run(0.5)  # held from the next tick on (the box is far behind it)
+    assert safety.weight == 1.0
+    np.testing.assert_array_equal(learner.rls.W, w_held)
