@@ -144,7 +144,9 @@ class TeacherStation(StationClock):
         u += self.shaper.step(robot.dyn, xd, (1 + self._coasted) * self.dt)
         self._coasted = 0
         # a released handle is braked as far as the student does not lead it
-        u -= self.release.step(op.f_h, student.eta * w, self.dt) * xd
+        d_release = self.release.step(op.f_h, student.eta * w, self.dt)
+        if d_release > 0.0:
+            u -= d_release * xd
         crossed = self.safety.step(
             self.sim_time(), self.dt, x, xd, u_remote, robot.q, robot.dq, robot.clamped
         )

@@ -1,4 +1,4 @@
-"""Learner benchmarks (issue 3): its cost per tick, and its reproduction quality against a
+"""Learner benchmarks: its cost per tick, and its reproduction quality against a
 batch-fitted rhythmic DMP of a published library (pydmps, the ``bench`` extra) on the same
 demonstration."""
 

@@ -1,4 +1,4 @@
-"""The paper scenario in process as the suite runs it: on a LAN (issue 4) and over issue 5's
+"""The paper scenario in process as the suite runs it: on a LAN and over the
 impaired link with TDPA on at both ends. A module of its own so that worker processes can
 import it (``conftest.paper_runs`` runs both at once)."""
 

@@ -1,4 +1,4 @@
-"""The autonomy law of P1 (18)-(21) on its own (issue 4, test 1)."""
+"""The autonomy law of P1 (18)-(21) on its own."""
 
 from __future__ import annotations
 

@@ -41,7 +41,7 @@ def test_bench_reports_its_figures():
     assert ps["tick_us"]["student"]["p99"] >= ps["tick_us"]["student"]["median"] > 0
     assert b["netem_us_per_message"] > 0 and b["netem_vs_decode"]["ratio"] > 0
     assert b["tdpa_us_per_message"] > 0
-    assert b["dashboard_tick_ratio"] > 0  # issue 6: the bench reports logging on / off
+    assert b["dashboard_tick_ratio"] > 0  # the bench reports logging on / off
     assert b["dashboard_tick_us"]["on_us"] > 0 and b["dashboard_tick_us"]["off_us"] > 0
     sw = b["sweep"]
     assert sw["runs"] == 4 and sw["sim_s_per_wall_s"] > 0 and sw["speedup"] > 0

@@ -1,4 +1,4 @@
-"""The dashboard of a real run (issue 6, tests 1 and 2): both stations in process log into one
+"""The dashboard of a real run: both stations in process log into one
 recording with ``save:``; read back with Rerun's own API, it holds every view's entity paths of
 the teacher and the student, each with the samples its decimation rate gives, and the blueprint."""
 

@@ -1,4 +1,4 @@
-"""The online learner on synthetic demonstrations with known answers (issue 3)."""
+"""The online learner on synthetic demonstrations with known answers."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Teaching over an impaired link between two real processes (issue 5, test 4): ``teleteach demo``
+"""Teaching over an impaired link between two real processes: ``teleteach demo``
 with ``delay=50ms,jitter=10ms,loss=5%,burst=3`` in both directions and TDPA on; the student still
 learns S1. 45 s in real time."""
 
@@ -47,7 +47,7 @@ def test_the_student_learns_s1_over_an_impaired_zenoh_link(tmp_path):
     pas = results["passivity"]
     assert not pas["diverged"]
     assert pas["teacher"]["min_observed_j"] >= -1e-9 and pas["student"]["min_observed_j"] >= -1e-9
-    # the demo's default dashboard: both station processes in one recording file (issue 6)
+    # the demo's default dashboard: both station processes in one recording file
     from common.dashboard import read_entity_counts, read_recording_ids
 
     rrd = out / "dashboard.rrd"

@@ -1,4 +1,4 @@
-"""The paper scenario over an impaired channel, in process (issue 5, test 3): 50 ms one way with
+"""The paper scenario over an impaired channel, in process: 50 ms one way with
 10 ms of jitter and 5% loss in bursts of 3, in both directions, TDPA on: all five skills are
 still learned. 225 s simulated, about 3 minutes."""
 

@@ -1,4 +1,4 @@
-"""The paper's skills end to end, in process (issue 4, tests 2, 4 and 6): the student learns
+"""The paper's skills end to end, in process: the student learns
 each from the demonstration, takes over, reproduces it hands-off, gives the lead back when the
 operator starts the next one, and saves each learned skill; a saved skill is reproduced by a
 student started from it. The whole reference scenario: 225 s simulated, about 2.5 min."""

@@ -27,7 +27,7 @@ def test_mujoco_and_pinocchio_agree_on_tool_position_and_inertia(dynamics, panda
         dynamics.update(q, np.zeros(7))
         worst_pos = max(worst_pos, np.abs(sim.tool_position() - dynamics.x).max())
         worst_M = max(worst_M, np.abs(sim.mass_matrix()[:7, :7] - dynamics.M).max())
-    assert worst_pos < 1e-3  # the bound; in fact they agree to rounding
+    assert worst_pos < 1e-3  # the required bound; in fact they agree to rounding
     assert worst_pos < 1e-9
     assert worst_M < 1e-9  # same armature and the same sponge mass in both models
 

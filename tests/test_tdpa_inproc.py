@@ -1,4 +1,4 @@
-"""TDPA matters (issue 5, test 2): plain bilateral teleoperation (η = 0) of S1 over a delayed
+"""TDPA matters: plain bilateral teleoperation (η = 0) of S1 over a delayed
 channel, both stations in one process, with the passivity controllers off and on.
 
 Measured (20 s of S1): the plain coupling at the default gains keeps its force swing at 4.5 N

@@ -89,7 +89,7 @@ def zenoh_run(tmp_path_factory):
 
 def test_student_follows_teacher_over_zenoh(zenoh_run):
     tele = zenoh_run["student"]["teleop"]
-    # over every tick, including any the VM stalled (the bounds) ...
+    # over every tick, including any the VM stalled (the required bounds) ...
     assert tele["xy_rmse_all_m"] <= 5e-3
     assert tele["force_rmse_all_n"] <= 2.0
     # ... and the controller's own figure, on undisturbed ticks, which nearly every tick is
