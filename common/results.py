@@ -83,15 +83,33 @@ def _network(teacher: dict, student: dict) -> dict:
     }
 
 
-def _passivity(teacher: dict, student: dict, diverged: bool) -> dict:
-    """TDPA figures (common.passivity): the lowest energy either end observed in the channel
-    (E_in,peer − E_out: negative means the channel put out energy it never took in), the
-    passivity controllers' dissipation, and the two-port's own balance at the end."""
+def channel_energy_min(teacher_trace: dict, student_trace: dict) -> float | None:
+    """The lowest energy the velocity–force channel held over the run, J: the energy both ends
+    put in minus what both put out, E_in,t + E_in,s − E_out,t − E_out,s, each end's flows taken
+    at the same instant (the traces' shared clock), not as the other end received them.
+    Negative: the channel put out energy it never took in (it was active)."""
+    tt, ts = np.asarray(teacher_trace.get("t_clock", [])), np.asarray(student_trace["t_clock"])
+    if tt.size < 2 or ts.size < 2:
+        return None
+    both = (ts >= tt[0]) & (ts <= tt[-1])
+    if not both.any():
+        return None
+    e_t = np.asarray(teacher_trace["tdpa_e_in"]) - np.asarray(teacher_trace["tdpa_e_out"])
+    e_s = np.asarray(student_trace["tdpa_e_in"]) - np.asarray(student_trace["tdpa_e_out"])
+    energy = np.interp(ts[both], tt, e_t) + e_s[both]
+    return float(min(energy.min(), 0.0))
+
+
+def _passivity(teacher: dict, student: dict, diverged: bool, channel_min: float | None) -> dict:
+    """TDPA figures (common.passivity): the lowest energy the channel held (``channel_min``,
+    from both ends' undelayed flows; else the lowest either end observed, E_in,peer − E_out),
+    the passivity controllers' dissipation, and the two-port's own balance at the end."""
     t, s = teacher.get("tdpa"), student.get("tdpa")
     out = {"min_channel_energy_j": None, "dissipated_j": 0.0}
     if t is not None and s is not None:
+        observed = min(t["min_observed_j"], s["min_observed_j"])
         out = {
-            "min_channel_energy_j": min(t["min_observed_j"], s["min_observed_j"]),
+            "min_channel_energy_j": observed if channel_min is None else channel_min,
             "dissipated_j": t["dissipated_j"] + s["dissipated_j"],
             "channel_energy_j": t["e_in_j"] + s["e_in_j"] - t["e_out_j"] - s["e_out_j"],
             "teacher": t,
@@ -121,9 +139,11 @@ def build_results(
     wall_s: float,
     netem: dict | None = None,
     skills: list[dict] | None = None,
+    traces: tuple[dict, dict] | None = None,
 ) -> dict:
     """``netem``: the profile's description (:func:`netem_summary`); TDPA on/off is read from
-    the stations' reports (both ends must run it)."""
+    the stations' reports (both ends must run it); ``traces``: the teacher's and the student's,
+    for the channel's energy from both ends at once."""
     tdpa = all(r.get("tdpa", {}).get("enabled", False) for r in (teacher, student))
     diverged = teacher["bounds"]["diverged"] or student["bounds"]["diverged"]
     return {
@@ -134,7 +154,9 @@ def build_results(
         "tdpa": tdpa,
         "skills": skills if skills is not None else _skill_entries(scenario),
         "teleop": student["teleop"],
-        "passivity": _passivity(teacher, student, diverged),
+        "passivity": _passivity(
+            teacher, student, diverged, None if traces is None else channel_energy_min(*traces)
+        ),
         "safety": {
             role: r.get("safety") for role, r in (("teacher", teacher), ("student", student))
         },

@@ -58,6 +58,9 @@ ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned (SPEC §6) and is
 ETA_REARM = 0.1
 
 
+ZERO3 = np.zeros(3)
+
+
 class StudentStation(StationClock):
     role = "student"
 
@@ -302,12 +305,14 @@ class StudentStation(StationClock):
             eta * u_f, xd, dissipated, dt, mobility=robot.dyn.Lambda_inv
         )
         ff = inertial_wrench(robot.dyn, ref.xdd_ref)  # M_c ẍ_ref + C_c ẋ_ref of (6)
+        # teleoperated, the arm is the same Coriolis-free shaped mass as the teacher's handle
+        coriolis = inertial_wrench(robot.dyn, ZERO3)  # −Λ₆ J̇q̇
         u = np.empty(3)
         command(
             eta, w, x_d + drift, xd_d, f_d, damping, ref.x_ref, ref.xd_ref, x, xd, u_f, ff,
-            self._shaping, self.x_hold, self._gains, u,
+            self._shaping + coriolis[:3], self.x_hold, self._gains, u,
         )  # fmt: skip
-        self._moment = (w * eta) * ff[3:]
+        self._moment = w * (eta * ff[3:] + (1.0 - eta) * coriolis[3:])
         return u
 
     def _check_autonomous(self) -> None:

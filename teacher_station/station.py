@@ -20,7 +20,7 @@ from common.robot import Robot
 from common.safety import ReleaseBrake, Safety, log_crossings
 from common.scenario import Scenario
 from common.station_base import Divergence, PeerLink, StationClock
-from common.task_control import InertiaShaper, hold_force
+from common.task_control import InertiaShaper, hold_force, inertial_wrench
 from common.trace import Trace
 from common.transport import Transport
 from netem.model import Impairment
@@ -37,6 +37,7 @@ PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 STUDENT_IDLE = StudentState(
     0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3), 0.0, np.zeros(3), np.zeros(3), 0.0
 )
+ZERO3 = np.zeros(3)
 
 
 class TeacherStation(StationClock):
@@ -140,8 +141,13 @@ class TeacherStation(StationClock):
             )  # fmt: skip
         else:
             u = hold_force(self.x_hold, x, xd, self.cfg.hold)
-        # the handle as a light, decoupled mass (its acceleration over any ticks coasted through)
+        # the handle as a light, decoupled mass (its acceleration over any ticks coasted
+        # through), free of the arm's task-space Coriolis and centrifugal forces: the free arm
+        # moves along joint-space paths, ẍ = Λ⁻¹f + J̇q̇, which pushed the handle up and down
+        # by velocity products (2ω, 4ω of the motion) into the rendered contact
         u += self.shaper.step(robot.dyn, xd, (1 + self._coasted) * self.dt)
+        coriolis = inertial_wrench(robot.dyn, ZERO3)  # −Λ₆ J̇q̇
+        u += coriolis[:3]
         self._coasted = 0
         # a released handle is braked as far as the student does not lead it
         d_release = self.release.step(op.f_h, student.eta * w, self.dt)
@@ -152,7 +158,7 @@ class TeacherStation(StationClock):
         )
         if crossed:
             log_crossings(self.role, crossed, self.safety, self.sim_time())
-        robot.command(self.safety.blend(u, x, xd))
+        robot.command(self.safety.blend(u, x, xd), (1.0 - self.safety.weight) * coriolis[3:])
         timer.lap(CONTROL)
         link.publish(self._message)
         timer.lap(MESSAGING)

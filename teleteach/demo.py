@@ -157,6 +157,7 @@ def run_demo(
         wall,
         netem=netem_entry(netem),
         skills=skills,
+        traces=(dict(np.load(out / "teacher_trace.npz")), trace),
     )
     dashboard = _merge_dashboard(rerun)
     if dashboard is not None:

@@ -66,7 +66,8 @@ def inproc_results(
     """``results.json`` of an in-process run."""
     teacher, student = run.teacher.report(), run.student.report()
     teacher["loop"], student["loop"] = run.teacher_loop, run.student_loop
-    skills = skills_from_trace(scenario, run.student.trace.arrays(), run.teacher.scenario_t0_clock)
+    trace = run.student.trace.arrays()
+    skills = skills_from_trace(scenario, trace, run.teacher.scenario_t0_clock)
     return build_results(
         scenario,
         "inproc",
@@ -76,6 +77,7 @@ def inproc_results(
         run.wall_s,
         netem=netem_entry(profile),
         skills=skills,
+        traces=(run.teacher.trace.arrays(), trace),
     )
 
 

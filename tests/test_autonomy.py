@@ -55,16 +55,20 @@ def test_a_push_below_lambda_1_does_not_take_the_lead():
     assert eta.min() == 1.0
 
 
-def test_eta_stays_in_the_unit_interval_under_any_inputs():
+def test_eta_moves_the_way_p1_18_says_under_any_inputs():
+    """η rises exactly when the operator's intention and the robot's unconfidence together stay
+    below 1, and a harder push or a larger error never leaves it higher."""
     rng = np.random.default_rng(3)
-    eta = 0.5
-    for _ in range(20000):
-        f = rng.normal(0.0, 40.0, 3)
-        x = rng.normal(0.0, 0.05, 3)
-        e = rng.normal(0.0, 0.03, 3)
-        g = rng.normal(0.0, 5.0, 3)
-        eta = step_eta(eta, intention(f, CFG), unconfidence(eta, e, x, g, CFG), 0.01, CFG)
-        assert 0.0 <= eta <= 1.0
+    for _ in range(5000):
+        eta = float(rng.uniform(0.01, 0.99))
+        f, x, e, g = (rng.normal(0.0, s, 3) for s in (40.0, 0.05, 0.03, 5.0))
+        I_h, I_s = intention(f, CFG), unconfidence(eta, e, x, g, CFG)
+        nxt = step_eta(eta, I_h, I_s, 0.001, CFG)
+        if abs(I_h + I_s - 1.0) > 1e-6:
+            assert (nxt > eta) == (I_h + I_s < 1.0), (eta, I_h, I_s, nxt)
+        harder = step_eta(eta, intention(2.0 * f, CFG), I_s, 0.001, CFG)
+        worse = step_eta(eta, I_h, unconfidence(eta, 2 * e, 2 * x, 2 * g, CFG), 0.001, CFG)
+        assert harder <= nxt and worse <= nxt
 
 
 def test_epsilon_keeps_eta_from_sticking_at_zero():

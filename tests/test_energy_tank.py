@@ -53,21 +53,35 @@ def balance_j(tank: EnergyTank) -> float:
 
 
 vec = st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3).map(np.array)
+small = st.lists(st.floats(-50.0, 50.0), min_size=3, max_size=3).map(np.array)
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(vec, vec, st.floats(0.0, 50.0), st.booleans()), min_size=1, max_size=80))
-def test_level_never_below_e_min_under_any_commands(ticks):
+@given(st.lists(st.tuples(vec, small, st.floats(0.0, 50.0)), min_size=1, max_size=80))
+def test_a_mass_gets_no_more_energy_than_the_tank_was_given(ticks):
+    """Any force commands on a 2 kg point mass (zero-order hold) that other, arbitrary forces
+    also push: the work the scaled commands do on it, computed here from its motion, never
+    exceeds the tank's budget (e_init − e_min plus the refills) by more than the second-order
+    work of those other forces along the command, which no reservation at the tick's start can
+    know (the tank counts it as its overdraft)."""
+    m, dt = 2.0, DT
     tank = small_tank(e_init_j=0.3)
-    mobility = np.diag([0.5, 0.3, 0.2])
-    for u, xd, dissipated, with_mobility in ticks:
-        out, s = tank.step(u, xd, dissipated, DT, mobility if with_mobility else None)
-        assert 0.0 <= s <= 1.0
-        np.testing.assert_allclose(out, s * u)
-        assert tank.level_j >= tank.cfg.e_min_j
-        assert tank.level_j <= tank.cfg.e_max_j
-        assert tank.level_j == pytest.approx(balance_j(tank), abs=1e-9)
-    assert tank.min_level_j >= tank.cfg.e_min_j
+    mobility = np.eye(3) / m
+    v = np.zeros(3)
+    work = refills = second_order = 0.0
+    for u, f_other, dissipated in ticks:
+        out, _ = tank.step(u, v, dissipated, dt, mobility)
+        refills += dissipated * dt
+        v_next = v + (out + f_other) / m * dt
+        work += 0.5 * float(out @ (v + v_next)) * dt
+        second_order += 0.5 * abs(float(out @ f_other)) / m * dt * dt
+        v = v_next
+        np.testing.assert_allclose(out, out @ u / max(u @ u, 1e-300) * u, atol=1e-9)
+    tank.step(np.zeros(3), v, 0.0, dt)  # settle the last command
+    budget = tank.cfg.e_init_j - tank.cfg.e_min_j + refills
+    assert work <= budget + second_order + 1e-9, (work, budget, second_order)
+    assert tank.overdraft_j <= second_order + 1e-9
+    assert tank.level_j == pytest.approx(balance_j(tank), abs=1e-9)
 
 
 def test_a_negative_damping_controller_gets_no_more_than_the_tank_holds():
@@ -368,6 +382,15 @@ def test_schindlbeck_task_energy_restores_regulation(schindlbeck):
     assert final_force(short) < F_D - 0.3
 
 
+# The deterministic runs' own figures: force error (N), settling time (s), energy the force
+# controller drew (J). Each is held to 1.5× its value (the error to 0.1 N more), so that a 2×
+# regression fails.
+SCHINDLBECK_MEASURED = {
+    "(i) enough energy": (0.01, 0.95, 0.363),
+    "(iii) e_min + task energy": (0.17, 0.20, 0.212),
+}
+
+
 def test_schindlbeck_table(schindlbeck):
     print(f"\nSchindlbeck & Haddadin on the simulated Panda: k_env = {K_ENV:g} N/m, f_d = {F_D} N,")
     print(f"task energy {TASK_J * 1e3:.0f} mJ (k_imp,z = {K_Z:g} N/m), e_min = {TANK_MIN_J} J,")
@@ -384,6 +407,12 @@ def test_schindlbeck_table(schindlbeck):
             f"{t.cfg.e_init_j:.4f} | {t.level_j:.4f} | {t.min_level_j:.4f} | {t.drawn_j:.4f} | "
             f"{t.returned_j:.4f} | {t.refilled_j:.4f} |"
         )
+    for name, (error_n, settle_s, drawn_j) in SCHINDLBECK_MEASURED.items():
+        run = schindlbeck[name]
+        assert abs(F_D - final_force(run)) <= 1.5 * error_n + 0.1, name
+        assert settling_s(run.fz) <= 1.5 * settle_s, name
+        assert drawn_j / 1.5 <= run.tank.drawn_j <= 1.5 * drawn_j, name
+    assert schindlbeck["(ii) at e_min"].tank.drawn_j < 1e-4
 
 
 # -- an aggressive force gain --------------------------------------------------------------------
@@ -453,6 +482,11 @@ def test_aggressive_gain_is_capped_by_the_tank(aggressive):
     assert off.level_j < 0.0
 
 
+# Measured: largest force (N) and the work of u_f (J) with the tank; the force swing of the last
+# 2 s (N) and the work (J) without it. Held to 1.5× (the swing to 1/1.5: it must stay there).
+AGGRESSIVE_MEASURED = {"tank": (14.6, 4.38), "no tank": (5.60, 9.92)}
+
+
 def test_aggressive_gain_table(aggressive):
     print(f"\nAggressive gain k_p = {AGGRESSIVE.k_p:g}, k_i = {AGGRESSIVE.k_i:g} /s on the")
     print(f"{K_SPONGE:g} N/m sponge, f_d = {F_D} N, 8 s; default tank {TankConfig()}")
@@ -470,3 +504,8 @@ def test_aggressive_gain_table(aggressive):
             f"{c.off_table:.0%} | {c.last_max_speed:.3f} | {c.work_j:.2f} | {c.level_j:.2f} | "
             f"{c.min_level_j:.2f} |"
         )
+    on, off = contact(aggressive["tank"]), contact(aggressive["no tank"])
+    max_f, work_on = AGGRESSIVE_MEASURED["tank"]
+    assert on.max_force_n <= 1.5 * max_f and on.work_j <= 1.5 * work_on
+    swing, work_off = AGGRESSIVE_MEASURED["no tank"]
+    assert off.last_std_n >= swing / 1.5 and off.work_j >= work_off / 1.5

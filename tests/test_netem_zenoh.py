@@ -11,6 +11,7 @@ import sys
 import pytest
 
 from common.scenario import default_scenario_path
+from tests.test_tdpa_inproc import CHANNEL_TOLERANCE_J
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -46,7 +47,8 @@ def test_the_student_learns_s1_over_an_impaired_zenoh_link(tmp_path):
         assert net["impairment"][direction]["loss_rate"] == pytest.approx(0.05, abs=0.02)
     pas = results["passivity"]
     assert not pas["diverged"]
-    assert pas["teacher"]["min_observed_j"] >= -1e-9 and pas["student"]["min_observed_j"] >= -1e-9
+    # the channel's energy from both processes' flows at the same instants (their shared clock)
+    assert pas["min_channel_energy_j"] >= -CHANNEL_TOLERANCE_J, pas
     # the demo's default dashboard: both station processes in one recording file
     from common.dashboard import read_entity_counts, read_recording_ids
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import pytest
 
 from tests.paper_runs import IMPAIRED
+from tests.test_tdpa_inproc import CHANNEL_TOLERANCE_J
 
 pytestmark = pytest.mark.slow
 
@@ -27,4 +28,4 @@ def test_all_five_skills_are_learned_over_a_bad_link_with_tdpa(paper_runs):
     assert 50.0 < net["mean_delay_ms"] < 55.0  # 50 ms, the jitter, one lockstep tick
     pas = results["passivity"]
     assert not pas["diverged"]
-    assert pas["min_channel_energy_j"] >= -1e-9
+    assert pas["min_channel_energy_j"] >= -CHANNEL_TOLERANCE_J, pas  # from both ends at once

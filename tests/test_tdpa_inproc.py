@@ -23,6 +23,9 @@ from teleteach.runtime import run_inproc
 from tests.test_teleop_inproc import only_s1
 
 DURATION_S = 15.0
+# The channel's energy is read from the two stations' traces (100 Hz): a lossless channel on a
+# fast link reads −6 mJ there, what one sample of the flows is worth.
+CHANNEL_TOLERANCE_J = 0.02
 
 
 def teleop_run(paper, delay_ms: float, tdpa: bool, duration_s=DURATION_S) -> tuple[dict, dict]:
@@ -75,9 +78,9 @@ def test_with_tdpa_the_same_channel_stays_passive_and_bounded(paper, delay_ms):
     pas = results["passivity"]
     assert results["tdpa"] is True
     assert not pas["diverged"], pas
-    # observed energy never negative at either end (exact up to rounding)
-    assert pas["teacher"]["min_observed_j"] >= -1e-9
-    assert pas["student"]["min_observed_j"] >= -1e-9
+    # the channel, its two ends' flows taken at the same instant, never put out more energy
+    # than it took in (a 10 ms trace sample's worth of rounding)
+    assert pas["min_channel_energy_j"] >= -CHANNEL_TOLERANCE_J, pas
     assert pas["dissipated_j"] > 0.0  # the controllers did act
     # no growing oscillation: the second half swings no more than the first (+ 25%)
     half = duration / 2
@@ -117,5 +120,5 @@ def test_the_passivity_controllers_alone_keep_a_100ms_channel_bounded(paper):
     pas = results["passivity"]
     assert not pas["diverged"], pas
     assert pas["teacher"]["delay_damping_ns_m"] == 0.0
-    assert min(pas["teacher"]["min_observed_j"], pas["student"]["min_observed_j"]) >= -1e-9
+    assert pas["min_channel_energy_j"] >= -CHANNEL_TOLERANCE_J, pas
     assert pas["dissipated_j"] > 1.0  # here the controllers carry the load

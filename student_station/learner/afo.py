@@ -71,12 +71,13 @@ class Oscillators:
                 cfg.nu_range[1],
                 cfg.mu_range[0],
                 cfg.mu_range[1],
-                cfg.omega_gain,
                 cfg.omega_min_rad_s,
                 cfg.omega_max_rad_s,
+                *cfg.unexplained_range,
+                *cfg.omega_gain,
             ]
         )
-        self._scratch = np.zeros((3, 4 * n))
+        self._scratch = np.zeros((4, 4 * n))
         self._trig = np.zeros((2, n, k_max + 1))
 
     def amplitude(self) -> np.ndarray:
@@ -137,12 +138,13 @@ def afo_step(
     """One step of P1 (22)-(26) for every oscillator, in place; returns the ring's new index.
     ``avg`` holds the per-period means of the last step (drive, offset, phase rate) and
     receives this step's; ``cum``, ``ring_i``, ``count`` are its :class:`PeriodMean`;
-    ``scratch`` (3, 4n) and ``trig`` (2, n, K) are work space."""
+    ``scratch`` (4, 4n) and ``trig`` (2, n, K) are work space."""
     error_full, unlock_drive, lock_drive = params[0], params[1], params[2]
     nu0, nu1, mu0, mu1 = params[3], params[4], params[5], params[6]
-    omega_gain, omega_min, omega_max = params[7], params[8], params[9]
+    omega_min, omega_max = params[7], params[8]
+    u_lo, u_hi, og0, og1 = params[9], params[10], params[11], params[12]
     n, K = alpha.shape
-    inp, window, e_n = scratch[0], scratch[1], scratch[2]
+    inp, window, e_n, lost = scratch[0], scratch[1], scratch[2], scratch[3]
     cos_kt, sin_kt = trig[0], trig[1]
     if count == 0:
         for i in range(n):
@@ -171,9 +173,17 @@ def afo_step(
         amp2[i] += a_rate * (dev * dev - amp2[i])
         e_n[i] = err[i] / max(math.sqrt(2.0 * amp2[i]), floor[i])
     # the drive: the error's part at the oscillator's own frequency, over its last period
+    # ... raised while the fitted fundamental leaves much of the signal unexplained: an
+    # oscillator whose frequency the signal has left sees no error at its own frequency
     changed = False
     for i in range(n):
         drive[i] = min(2.0 * math.hypot(avg[i], avg[n + i]) / error_full, 1.0)
+        signal = math.sqrt(2.0 * amp2[i])
+        lost[i] = 0.0
+        if signal > floor[i]:
+            u = 1.0 - math.hypot(alpha[i, 1], beta[i, 1]) / signal
+            lost[i] = min(max((u - u_lo) / (u_hi - u_lo), 0.0), 1.0)
+            drive[i] = max(drive[i], lost[i])
         if (drive[i] < unlock_drive if locked[i] else drive[i] < lock_drive) != locked[i]:
             changed = True
     if eta < 1.0 and changed:  # frozen at η = 1; an unlocked one drops its extra harmonics
@@ -189,6 +199,7 @@ def afo_step(
         # oscillator behaves the same at 1 rad/s as at 4 rad/s, measured in periods
         nu = nu0 + (nu1 - nu0) * drive[i]
         mu = mu0 + (mu1 - mu0) * drive[i]
+        omega_gain = og0 + (og1 - og0) * lost[i]
         w = omega[i]
         coupling = gate * nu * e_n[i] * sin_kt[i, 1]
         dtheta = dt * w * (1.0 - coupling)  # (22)

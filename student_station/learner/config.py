@@ -29,16 +29,26 @@ class AFOConfig:
     unlock_drive: float = 0.6  # ... and above which it does not any more
     nu_range: tuple[float, float] = (0.4, 3.3)  # ν per rad: small when the error is small
     mu_range: tuple[float, float] = (0.08, 0.8)  # μ per rad
-    # ν of (23) relative to ν of (22). P1 uses one ν for both; as a phase-locked loop that is
-    # underdamped once ν falls to its floor (ζ ≈ √(ν/2)/2 ≈ 0.2: ω swings ±4% over two periods),
-    # a quarter of it on ω damps the loop (ζ ≈ 0.45) and keeps the pull-in fast.
-    omega_gain: float = 0.25
+    # ν of (23) relative to ν of (22), at a locked oscillator's small error and at full error.
+    # P1 uses one ν for both; as a phase-locked loop that is underdamped once ν falls to its
+    # floor (ζ ≈ √(ν/2)/2 ≈ 0.2: ω swings ±4% over two periods), a quarter of it on ω damps the
+    # loop (ζ ≈ 0.45). Far from the signal's frequency (full error) half of it pulls ω in: with
+    # a quarter, an oscillator left at 0.8 rad/s by one skill never reached the next skill's
+    # 3.5 rad/s; P1's full gain overshoots on a signal with 25% harmonics (Ω settles in 5.8
+    # periods instead of 2.7).
+    omega_gain: tuple[float, float] = (0.25, 0.5)
     omega0_rad_s: float = 2.0  # initial ω of every oscillator
     # lower bound (P1: Ω is a denominator in (9), (16)); P1's 1 rad/s is above the slowest
     # skills a person teaches (SPEC §14: 0.8 rad/s), which it pinned to a harmonic
     omega_min_rad_s: float = 0.5
     omega_max_rad_s: float = 20.0
     error_full: float = 0.5  # normalised error at which ν, μ reach their maximum
+    # the share of the signal's amplitude its fitted fundamental leaves unexplained from which ν
+    # and μ rise, and at which they reach their maximum: a signal that leaves the oscillator's
+    # frequency (a new skill 3× faster) takes its fit away and, with it, the error at that
+    # frequency; without this the oscillator stays there, and its third harmonic, once locked,
+    # fits the new signal (a sub-harmonic lock: Ω a third of the truth)
+    unexplained_range: tuple[float, float] = (0.3, 0.7)
     amplitude_floor: tuple[float, float] = (0.002, 0.2)  # motion m, force N: below, no signal
     active_ratio: float = 0.1  # a dimension carries periodic content if its fitted amplitude
     # exceeds this fraction of the largest of its group (motion or force) and the floor
@@ -56,10 +66,14 @@ class AFOConfig:
             raise ValueError("need 0.1 <= omega_min_rad_s < omega_max_rad_s <= 100")
         if not self.omega_min_rad_s <= self.omega0_rad_s <= self.omega_max_rad_s:
             raise ValueError(f"omega0_rad_s must lie within the bounds, got {self.omega0_rad_s}")
-        if not 0.0 < self.omega_gain <= 10.0:
-            raise ValueError(f"omega_gain must be in (0, 10], got {self.omega_gain}")
+        _check_range("omega_gain", self.omega_gain, 0.0, 10.0)
+        if self.omega_gain[0] <= 0.0:
+            raise ValueError(f"omega_gain must be > 0, got {self.omega_gain}")
         if not 0.0 < self.error_full <= 10.0:
             raise ValueError(f"error_full must be in (0, 10], got {self.error_full}")
+        _check_range("unexplained_range", self.unexplained_range, 0.0, 1.0)
+        if self.unexplained_range[0] == self.unexplained_range[1]:
+            raise ValueError("unexplained_range must have min < max")
         if not 0.0 < self.active_ratio < 1.0:
             raise ValueError(f"active_ratio must be in (0, 1), got {self.active_ratio}")
 
