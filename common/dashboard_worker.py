@@ -30,7 +30,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from common.dashboard import DEFAULT_SCALARS, ROLES, DashboardConfig, _due, _every
+from common.dashboard import DEFAULT_SCALARS, ROLES, DashboardConfig
+from common.dashboard_logger import _due, _every
 
 _log = logging.getLogger("teleteach.dashboard")
 _HEAD = struct.Struct("<IBBdd")
@@ -43,7 +44,7 @@ _POLL_S = 0.05  # how often the worker reads the pipe (a 1 MiB pipe holds about 
 
 class RemoteLogger:
     """A station's dashboard logger whose work happens in the worker process (the
-    :class:`~common.dashboard.StationLogger` interface a station uses)."""
+    :class:`~common.dashboard_logger.StationLogger` interface a station uses)."""
 
     def __init__(self, fd: int, role: str, cfg: DashboardConfig, dt: float) -> None:
         self._fd = fd
@@ -164,7 +165,8 @@ class DashboardWorker:
 
 def _serve(spec: dict, read_fd: int, ready_fd: int) -> None:
     """The worker: open the stream, log every frame, flush and close at the end."""
-    from common.dashboard import StationLogger, close_stream, open_stream
+    from common.dashboard_logger import StationLogger
+    from common.dashboard_recording import close_stream, open_stream
 
     try:
         os.nice(_NICE)

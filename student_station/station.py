@@ -45,7 +45,7 @@ from student_station.tank import EnergyTank
 from student_station.tracking import TeleopTracking
 
 if TYPE_CHECKING:
-    from common.dashboard import StationLogger
+    from common.dashboard_logger import StationLogger
 
 SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
@@ -108,7 +108,7 @@ class StudentStation(StationClock):
         self.tank = EnergyTank(cfg.tank)
         self.tank_scale = 1.0
         self.tdpa = StudentPassivity(cfg.tdpa)
-        self.dashboard = dashboard  # Rerun logging (common.dashboard), decimated and batched
+        self.dashboard = dashboard  # Rerun logging (common.dashboard_logger), decimated and batched
         self._cycle: list[np.ndarray] = []  # the reference's x-y over the current period
         self._cycle_phase = 0.0
         self._cycle_t = 0.0

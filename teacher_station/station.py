@@ -29,7 +29,7 @@ from teacher_station.controller import command, gains_vector, render_force
 from teacher_station.operator import ScriptedOperator
 
 if TYPE_CHECKING:
-    from common.dashboard import StationLogger
+    from common.dashboard_logger import StationLogger
 
 CONTACT_FADE_N = 2.0  # rendered force over which the delay damping fades in
 SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
@@ -74,7 +74,7 @@ class TeacherStation(StationClock):
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         self.tdpa = TeacherPassivity(cfg.tdpa)
         self._gains = gains_vector(cfg.pd_plus, cfg.hold)
-        self.dashboard = dashboard  # Rerun logging (common.dashboard), decimated and batched
+        self.dashboard = dashboard  # Rerun logging (common.dashboard_logger), decimated and batched
         self.delay_damping = 0.0  # N s/m, see TdpaConfig.delay_damping_n_m
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
         self.trace = Trace(

@@ -179,7 +179,8 @@ def compile_kernels(console: Console) -> None:
 def _start_viewer(rerun: str, console: Console):
     """With ``serve``, a web viewer and gRPC server in their own process (a station's would
     die with it); the stations connect to it. None otherwise."""
-    from common.dashboard import parse_mode, start_server
+    from common.dashboard import parse_mode
+    from common.dashboard_recording import start_server
 
     cfg = parse_mode(rerun)
     if cfg.kind != "serve":
@@ -196,7 +197,7 @@ def _merge_dashboard(rerun: str) -> Path | None:
     cfg = parse_mode(rerun)
     if cfg.kind != "save":
         return None
-    from common.dashboard import merge_recordings
+    from common.dashboard_recording import merge_recordings
 
     parts = [part_path(cfg.path, role) for role in ("teacher", "student")]
     parts = [p for p in parts if p.is_file()]

@@ -224,7 +224,7 @@ def test_experiment_logs_each_run_to_a_dashboard_beside_its_results(tmp_path):
     out = tmp_path / "exp"
     result = run_cli("experiment", "--duration", "1", "--out", str(out), "--rerun", "save")
     assert result.returncode == 0, result.stderr
-    from common.dashboard import read_entity_counts
+    from common.dashboard_recording import read_entity_counts
 
     rrd = out / "inproc-none-tdpa-off-seed0" / "dashboard.rrd"
     roots = {p.split("/")[1] for p in read_entity_counts(rrd)}

@@ -1,6 +1,7 @@
-"""The Rerun dashboard (``common.dashboard``): ``--rerun`` parsing, decimated batched logging of
-both stations into one recording, read back with Rerun's own reader (entity paths of every view,
-sample counts at the decimation rates, the blueprint), and the merge of two station files."""
+"""The Rerun dashboard (``common.dashboard`` and its modules): ``--rerun`` parsing, decimated
+batched logging of both stations into one recording, read back with Rerun's own reader (entity
+paths of every view, sample counts at the decimation rates, the blueprint), and the merge of two
+station files."""
 
 from __future__ import annotations
 
@@ -12,6 +13,15 @@ import numpy as np
 import pytest
 
 from common import dashboard as dash
+from common.dashboard_logger import StationLogger, _due, _every
+from common.dashboard_recording import (
+    close_stream,
+    merge_recordings,
+    open_stream,
+    read_blueprint_views,
+    read_entity_counts,
+    read_recording_ids,
+)
 from common.errors import ConfigError
 
 DT = 1e-3  # 1 kHz ticks
@@ -28,7 +38,7 @@ def view_entities(views: dict[str, list[str]]) -> set[str]:
     return paths | {"/world/table"}
 
 
-def simulate(loggers: list[dash.StationLogger], seconds: float = SECONDS) -> None:
+def simulate(loggers: list[StationLogger], seconds: float = SECONDS) -> None:
     """Synthetic 1 kHz loops: every tick asks the logger whether a row is due, as a station
     does; the student also reports a learned x-y cycle once per second."""
     theta = np.linspace(0.0, 2.0 * np.pi, 100)
@@ -109,18 +119,18 @@ def test_both_stations_one_recording(tmp_path):
     """Lockstep: one process, one stream, both roots, every view's entities at the right rates,
     and the blueprint in the file."""
     cfg = dash.parse_mode(f"save:{tmp_path / 'one.rrd'}")
-    stream = dash.open_stream(cfg, "sess-one", None)
+    stream = open_stream(cfg, "sess-one", None)
     assert stream is not None
-    simulate([dash.StationLogger(stream, role, cfg, DT) for role in dash.ROLES])
-    dash.close_stream(stream)
+    simulate([StationLogger(stream, role, cfg, DT) for role in dash.ROLES])
+    close_stream(stream)
 
-    assert dash.read_recording_ids(cfg.path) == [("teleteach", "sess-one")]
-    counts = dash.read_entity_counts(cfg.path)
+    assert read_recording_ids(cfg.path) == [("teleteach", "sess-one")]
+    counts = read_entity_counts(cfg.path)
     assert counts == expected_counts()
-    static = dash.read_entity_counts(cfg.path, static=True)
+    static = read_entity_counts(cfg.path, static=True)
     assert "/world/table" in static
 
-    views = dash.read_blueprint_views(cfg.path)
+    views = read_blueprint_views(cfg.path)
     assert len(views) == 11
     assert views["Learned DMP x-y, one strip per cycle"] == ["/student/dmp_xy"]
     logged = set(counts) | set(static)
@@ -134,35 +144,35 @@ def test_station_files_merge_into_one_recording(tmp_path):
     cfg = dash.parse_mode(f"save:{tmp_path / 'two.rrd'}")
     parts = []
     for role in dash.ROLES:
-        stream = dash.open_stream(cfg, "sess-two", role)
-        simulate([dash.StationLogger(stream, role, cfg, DT)])
-        dash.close_stream(stream)
+        stream = open_stream(cfg, "sess-two", role)
+        simulate([StationLogger(stream, role, cfg, DT)])
+        close_stream(stream)
         part = dash.part_path(cfg.path, role)
-        assert dash.read_entity_counts(part) == expected_counts((role,))
+        assert read_entity_counts(part) == expected_counts((role,))
         parts.append(part)
     assert not cfg.path.exists()
 
-    merged = dash.merge_recordings(parts, cfg.path)
+    merged = merge_recordings(parts, cfg.path)
     assert merged == cfg.path
-    assert dash.read_recording_ids(merged) == [("teleteach", "sess-two")]
-    assert dash.read_entity_counts(merged) == expected_counts()
-    assert "/world/table" in dash.read_entity_counts(merged, static=True)
-    assert len(dash.read_blueprint_views(merged)) == 11
+    assert read_recording_ids(merged) == [("teleteach", "sess-two")]
+    assert read_entity_counts(merged) == expected_counts()
+    assert "/world/table" in read_entity_counts(merged, static=True)
+    assert len(read_blueprint_views(merged)) == 11
 
 
 def test_merge_rejects_missing_input_and_mixed_sessions(tmp_path):
     with pytest.raises(ConfigError, match="does not exist"):
-        dash.merge_recordings([tmp_path / "nope.rrd"], tmp_path / "out.rrd")
+        merge_recordings([tmp_path / "nope.rrd"], tmp_path / "out.rrd")
     cfg = dash.parse_mode(f"save:{tmp_path / 'mixed.rrd'}")
     for session, role in (("sess-a", "teacher"), ("sess-b", "student")):
-        stream = dash.open_stream(cfg, session, role)
-        lg = dash.StationLogger(stream, role, cfg, DT)
+        stream = open_stream(cfg, session, role)
+        lg = StationLogger(stream, role, cfg, DT)
         lg.scalars(0.0, None, {lg.scalar_paths[0]: 1.0})
         lg.close()
-        dash.close_stream(stream)
+        close_stream(stream)
     parts = [dash.part_path(cfg.path, role) for role in dash.ROLES]
     with pytest.raises(ConfigError, match="different recordings"):
-        dash.merge_recordings(parts, cfg.path)
+        merge_recordings(parts, cfg.path)
 
 
 def test_fallback_path_logs_the_same(tmp_path):
@@ -170,10 +180,10 @@ def test_fallback_path_logs_the_same(tmp_path):
     counts = {}
     for fast in (True, False):
         cfg = dash.parse_mode(f"save:{tmp_path / f'fast{fast}.rrd'}")
-        stream = dash.open_stream(cfg, "sess-fb", None)
-        simulate([dash.StationLogger(stream, "student", cfg, DT, fast=fast)], seconds=0.5)
-        dash.close_stream(stream)
-        counts[fast] = dash.read_entity_counts(cfg.path)
+        stream = open_stream(cfg, "sess-fb", None)
+        simulate([StationLogger(stream, "student", cfg, DT, fast=fast)], seconds=0.5)
+        close_stream(stream)
+        counts[fast] = read_entity_counts(cfg.path)
     assert counts[True] == counts[False]
     assert counts[True]["/student/eta"] == 50
     assert counts[True]["/student/arm"] == 15
@@ -181,8 +191,8 @@ def test_fallback_path_logs_the_same(tmp_path):
 
 def test_rows_not_given_are_not_logged(tmp_path):
     cfg = dash.parse_mode(f"save:{tmp_path / 'part.rrd'}")
-    stream = dash.open_stream(cfg, "sess-part", "student")
-    lg = dash.StationLogger(stream, "student", cfg, DT, scalar_paths=["eta", "network/delay_ms"])
+    stream = open_stream(cfg, "sess-part", "student")
+    lg = StationLogger(stream, "student", cfg, DT, scalar_paths=["eta", "network/delay_ms"])
     for k in range(1000):
         if lg.due_scalar(k):
             values = {"eta": 0.5}
@@ -192,16 +202,16 @@ def test_rows_not_given_are_not_logged(tmp_path):
     with pytest.raises(KeyError, match="unknown scalar"):
         lg.scalars(1.0, None, {"bogus": 1.0})
     lg.close()
-    dash.close_stream(stream)
-    counts = dash.read_entity_counts(dash.part_path(cfg.path, "student"))
+    close_stream(stream)
+    counts = read_entity_counts(dash.part_path(cfg.path, "student"))
     assert counts == {"/student/eta": 100, "/student/network/delay_ms": 50}
 
 
 def test_batches_are_spread_over_calls(tmp_path):
     """A sealed batch is not sent in one go: each logging call sends at most one unit."""
     cfg = dash.parse_mode(f"save:{tmp_path / 'spread.rrd'}", batch_s=0.1)
-    stream = dash.open_stream(cfg, "sess-spread", None)
-    lg = dash.StationLogger(stream, "student", cfg, DT, entities_per_send=4)
+    stream = open_stream(cfg, "sess-spread", None)
+    lg = StationLogger(stream, "student", cfg, DT, entities_per_send=4)
     row = {n: 1.0 for n in lg.scalar_paths}
     for i in range(10):  # one batch of 10 rows → 13 entities in 4 units
         lg.scalars(i * 0.01, None, row)
@@ -210,7 +220,7 @@ def test_batches_are_spread_over_calls(tmp_path):
     assert lg.units_sent == 2 and lg.pending == 2
     lg.close()
     assert lg.pending == 0
-    dash.close_stream(stream)
+    close_stream(stream)
 
 
 # -- off and degraded modes -----------------------------------------------------------------
@@ -218,14 +228,14 @@ def test_batches_are_spread_over_calls(tmp_path):
 
 def test_off_is_a_no_op():
     cfg = dash.parse_mode("off")
-    assert dash.open_stream(cfg, "sess-off", "student") is None
-    lg = dash.StationLogger(None, "student", cfg, DT)
+    assert open_stream(cfg, "sess-off", "student") is None
+    lg = StationLogger(None, "student", cfg, DT)
     assert not lg.due_scalar(0) and not lg.due_spatial(0)
     lg.scalars(0.0, 0.0, {"eta": 1.0})
     lg.arm(0.0, 0.0, LINKS)
     lg.dmp_cycle(0.0, np.zeros((5, 2)))
     lg.close()
-    dash.close_stream(None)
+    close_stream(None)
 
 
 def test_spawn_without_display_degrades(monkeypatch, caplog):
@@ -236,17 +246,17 @@ def test_spawn_without_display_degrades(monkeypatch, caplog):
         port = s.getsockname()[1]
     cfg = dash.parse_mode("spawn", grpc_port=port)
     with caplog.at_level(logging.WARNING, logger="teleteach.dashboard"):
-        assert dash.open_stream(cfg, "sess-spawn", "teacher") is None
+        assert open_stream(cfg, "sess-spawn", "teacher") is None
     assert "no display" in caplog.text
 
 
 def test_decimation_is_exact_on_average():
     cfg = dash.parse_mode("off", scalar_hz=100.0, spatial_hz=30.0)
-    r_s, r_a = dash._every(DT, cfg.scalar_hz), dash._every(DT, cfg.spatial_hz)
+    r_s, r_a = _every(DT, cfg.scalar_hz), _every(DT, cfg.spatial_hz)
     ticks = range(10_000)
-    assert sum(dash._due(k, r_s) for k in ticks) == 1000
-    assert sum(dash._due(k, r_a) for k in ticks) == 300
-    assert all(dash._due(k, dash._every(DT, 5000.0)) for k in range(10))
+    assert sum(_due(k, r_s) for k in ticks) == 1000
+    assert sum(_due(k, r_a) for k in ticks) == 300
+    assert all(_due(k, _every(DT, 5000.0)) for k in range(10))
 
 
 def test_a_station_logging_to_a_stalled_dashboard_never_blocks():

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import pytest
 
-from common.dashboard import parse_mode, read_blueprint_views, read_entity_counts
+from common.dashboard import parse_mode
+from common.dashboard_recording import read_blueprint_views, read_entity_counts
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
 from teleteach.runtime import run_inproc

@@ -50,7 +50,7 @@ def test_the_student_learns_s1_over_an_impaired_zenoh_link(tmp_path):
     # the channel's energy from both processes' flows at the same instants (their shared clock)
     assert pas["min_channel_energy_j"] >= -CHANNEL_TOLERANCE_J, pas
     # the demo's default dashboard: both station processes in one recording file
-    from common.dashboard import read_entity_counts, read_recording_ids
+    from common.dashboard_recording import read_entity_counts, read_recording_ids
 
     rrd = out / "dashboard.rrd"
     assert results["dashboard"] == str(rrd)
