@@ -6,7 +6,7 @@ import numpy as np
 
 from common.scenario import Scenario
 from common.skill_metrics import skill_metrics
-from netem.spec import NetemProfile, parse_profile
+from netem.profile import NetemProfile, parse_profile
 
 
 def netem_entry(profile: NetemProfile | None) -> dict:

@@ -14,7 +14,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from common.liveliness import LinkConfig, PeerMonitor
-from common.messages import Message, MessageLimits, Receiver, encode
+from common.messages import Message, MessageLimits, encode
+from common.receiver import Receiver
 from common.transport import Transport, peer_of
 
 if TYPE_CHECKING:

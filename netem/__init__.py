@@ -1,15 +1,8 @@
 """Network impairment between the stations (SPEC §9): the spec and the per-direction model."""
 
 from netem.model import REORDER_HOLD_S, Impairment, K
-from netem.spec import (
-    NULL,
-    NetemConfig,
-    NetemError,
-    NetemProfile,
-    from_table,
-    parse_profile,
-    parse_spec,
-)
+from netem.profile import NetemProfile, parse_profile
+from netem.spec import NULL, NetemConfig, NetemError, from_table, parse_spec
 
 __all__ = [
     "K",

@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from common.messages import MessageLimits, Receiver, TeacherState, encode
+from common.messages import MessageLimits, TeacherState, encode
 from common.panda import PandaConfig
+from common.receiver import Receiver
 from common.robot import Robot
 from common.scenario import Scenario
 from common.sim import SceneConfig

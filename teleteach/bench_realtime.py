@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from common.loop import LoopConfig, RateLoop
-from common.messages import MessageLimits, Receiver, TeacherState, encode
+from common.messages import MessageLimits, TeacherState, encode
 from common.netutil import free_tcp_port, loopback_endpoint
+from common.receiver import Receiver
 from teleteach.demo import station_command
 from teleteach.runtime import realtime_os
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import sys
 import time
 import uuid
@@ -11,14 +10,30 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.markup import escape
 
-from common.config import load_config, load_toml
+from common.config import load_config
 from common.errors import ConfigError, TeleteachError
-from common.loop import LoopConfig
 from common.scenario import default_scenario_path, load_scenario, scenario_namer
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
+from teleteach.cli_helpers import _dashboard, _fail, _impairment, _run_station, _tdpa_sets, console
+from teleteach.cli_options import (
+    ConfigOpt,
+    ConnectOpt,
+    DurationOpt,
+    ListenOpt,
+    NetemOpt,
+    NetemSeedOpt,
+    OutOpt,
+    RerunOpt,
+    ScenarioOpt,
+    SessionOpt,
+    SetOpt,
+    SkillOpt,
+    SkillsDirOpt,
+    TdpaOpt,
+    WaitOpt,
+)
 
 app = typer.Typer(
     help="Tele-teaching of periodic tactile skills between two simulated Franka Pandas.",
@@ -26,156 +41,6 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console(stderr=True)
-
-SessionOpt = Annotated[str, typer.Option(help="Session name: namespaces the Zenoh keys.")]
-ConfigOpt = Annotated[
-    Path | None,
-    typer.Option(
-        help="TOML file with \\[student], \\[teacher], \\[loop], \\[zenoh], \\[dashboard] tables."
-    ),
-]
-ConnectOpt = Annotated[
-    list[str] | None, typer.Option(help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447.")
-]
-ListenOpt = Annotated[
-    list[str] | None, typer.Option(help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447.")
-]
-DurationOpt = Annotated[
-    float | None,
-    typer.Option(help="Seconds of teleoperation, counted from when the peer appears."),
-]
-OutOpt = Annotated[Path | None, typer.Option(help="Folder for <role>.json and <role>_trace.npz.")]
-SetOpt = Annotated[
-    list[str] | None,
-    typer.Option("--set", help="Override a config field, e.g. --set teleop.k_n_m=1500."),
-]
-WaitOpt = Annotated[float, typer.Option(help="Give up if the peer has not appeared by then (s).")]
-ScenarioOpt = Annotated[
-    Path | None, typer.Option(help="Scenario TOML (default: the paper's five skills).")
-]
-
-
-def _fail(exc: Exception) -> typer.Exit:
-    # never wrapped (a long path must not split a field name), never read as markup
-    console.print(f"[bold red]error:[/] {escape(str(exc))}", soft_wrap=True)
-    return typer.Exit(code=2)
-
-
-def _zenoh_config(config: Path | None, listen, connect):
-    from common.zenoh_link import ZenohConfig
-
-    data = dict(load_toml(config).get("zenoh", {})) if config else {}
-    if listen:
-        data["listen"] = list(listen)
-    if connect:
-        data["connect"] = list(connect)
-    try:
-        return ZenohConfig.from_dict(data)
-    except ValueError as exc:
-        raise ConfigError(f"{config or 'command line'}: {exc}") from None
-
-
-def _loop_config(config: Path | None) -> LoopConfig:
-    return load_config(LoopConfig, config, "loop")
-
-
-def _run_station(
-    role: str, build, session, config, connect, listen, duration, out, wait_peer, rerun="off"
-):
-    from common.zenoh_link import ZenohTransport
-    from teleteach.runtime import (
-        RunLimits,
-        StopFlag,
-        close_dashboard,
-        open_dashboard,
-        run_realtime,
-        write_station_outputs,
-    )
-
-    logging.basicConfig(level=logging.INFO, format=f"{role}: %(message)s", stream=sys.stderr)
-    stop = StopFlag()
-    stop.install()
-    zcfg = _zenoh_config(config, listen, connect)
-    loop_cfg = _loop_config(config)
-    dash_cfg = _dashboard(rerun, config)
-    transport = ZenohTransport(role, session, zcfg)
-    # the dashboard worker starts before the loop (its process does the Rerun work)
-    worker, loggers = open_dashboard(dash_cfg, session, role, 1.0 / loop_cfg.rate_hz)
-    try:
-        station, default_duration = build(transport, loggers.get(role))
-        limits = RunLimits(duration if duration is not None else default_duration, wait_peer)
-        summary = run_realtime(station, loop_cfg, limits, stop)
-        if out is not None:
-            path = write_station_outputs(station, summary, out)
-            console.print(f"{role}: wrote {path}")
-    finally:
-        close_dashboard(worker, loggers)
-        transport.close()
-    if not summary["peer_seen"]:
-        raise TeleteachError(f"{role}: stopped before any peer appeared")
-
-
-NetemOpt = Annotated[
-    str | None,
-    typer.Option(
-        help="Impairment of the link, tc-netem style: 'delay=50ms,jitter=10ms,loss=5%,burst=3',"
-        " 'A | B' for teacher→student | student→teacher, or a .toml file. A station impairs"
-        " the direction it receives."
-    ),
-]
-NetemSeedOpt = Annotated[int, typer.Option(help="Seed of the impairment (unless it has seed=).")]
-TdpaOpt = Annotated[
-    str | None,
-    typer.Option(help="Time-domain passivity controllers on the channel: on or off."),
-]
-
-
-def _tdpa_sets(tdpa: str | None) -> list[str]:
-    """--tdpa on|off as a config override of both stations (None: as configured)."""
-    if tdpa is None:
-        return []
-    if tdpa not in ("on", "off"):
-        raise ConfigError(f"--tdpa must be on or off, got {tdpa!r}")
-    return [f"tdpa.enabled={'true' if tdpa == 'on' else 'false'}"]
-
-
-def _impairment(netem: str | None, role: str, seed: int):
-    from netem.spec import parse_profile
-    from teleteach.runtime import incoming_impairment
-
-    return incoming_impairment(parse_profile(netem), role, seed) if netem else None
-
-
-RerunOpt = Annotated[
-    str,
-    typer.Option(
-        "--rerun",
-        help="Live dashboard: spawn (a viewer), serve (web viewer), connect[:URL], "
-        "save:PATH.rrd, or off.",
-    ),
-]
-
-
-def _dashboard(mode: str, config: Path | None = None):
-    """--rerun with the rates and ports of the config file's [dashboard] table, if any."""
-    import dataclasses
-
-    from common.dashboard import DashboardConfig, parse_mode
-
-    parse_mode(mode)  # the mode's own error first
-    cfg = load_config(DashboardConfig, config, "dashboard")
-    return dataclasses.replace(cfg, mode=mode.strip())
-
-
-SkillOpt = Annotated[
-    Path | None,
-    typer.Option(help="Start from this saved skill file and run it autonomously (η = 1)."),
-]
-SkillsDirOpt = Annotated[
-    Path | None,
-    typer.Option(help="Skill library folder: each skill the student reaches autonomy with."),
-]
 
 
 @app.command()
@@ -309,7 +174,7 @@ def demo(
     ] = None,
 ) -> None:
     """Run both stations as two processes over Zenoh on loopback and summarise the run."""
-    from netem.spec import parse_profile
+    from netem.profile import parse_profile
     from teleteach.demo import print_summary, run_demo
 
     try:

@@ -18,7 +18,7 @@ from common.netutil import free_tcp_port, loopback_endpoint
 from common.results import build_results, netem_entry, skills_from_trace
 from common.scenario import Scenario
 from common.skill_metrics import SUMMARY_HEADER, summary_rows
-from netem.spec import NetemProfile
+from netem.profile import NetemProfile
 
 _POLL_S = 0.2
 

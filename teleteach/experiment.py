@@ -23,7 +23,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from common.results import build_results, netem_entry, skills_from_trace
 from common.scenario import Scenario, scenario_namer
-from netem.spec import NetemProfile, parse_profile
+from netem.profile import NetemProfile, parse_profile
 from student_station.config import StudentConfig
 from student_station.skill_file import SkillLibrary
 from teacher_station.config import TeacherConfig

@@ -25,7 +25,7 @@ from common.loop import LoopConfig, LoopStats, RateLoop
 from common.scenario import Scenario
 from common.transport import InprocBus
 from netem.model import Impairment
-from netem.spec import NetemProfile
+from netem.profile import NetemProfile
 
 if TYPE_CHECKING:
     from common.dashboard import DashboardConfig

@@ -13,7 +13,7 @@ IMPAIRED = "delay=50ms,jitter=10ms,loss=5%,burst=3"  # each way
 
 def paper_run(name: str, out: Path) -> dict:
     """``results.json`` of the ``"lan"`` or ``"impaired"`` run, written to ``out``."""
-    from netem.spec import parse_profile
+    from netem.profile import parse_profile
     from student_station.config import StudentConfig
     from teacher_station.config import TeacherConfig
     from teleteach.experiment import run_one_inproc, with_tdpa

@@ -14,16 +14,14 @@ from hypothesis import strategies as st
 from common.errors import MessageError
 from common.messages import (
     CONTENT_REJECTIONS,
-    REJECTIONS,
     SCHEMA_VERSION,
-    DelayHistogram,
     MessageLimits,
-    Receiver,
     StudentState,
     TeacherState,
     decode,
     encode,
 )
+from common.receiver import REJECTIONS, DelayHistogram, Receiver
 
 LIMITS = MessageLimits()
 NOW = 100.0  # receiver time, s

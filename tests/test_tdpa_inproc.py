@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from netem.spec import parse_profile
+from netem.profile import parse_profile
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
 from teleteach.experiment import inproc_results, with_tdpa
