@@ -24,8 +24,8 @@ from common.jit import kernel
 class ForceControlConfig:
     """Gains and filters of the force PID, P1 (7).
 
-    Defaults measured on the simulated SR (0.4 N force noise; ``tests/test_energy_tank.py``
-    and the closing note of the energy-tank issue). A PI force loop on the robot's mass m
+    Defaults measured on the simulated SR (0.4 N force noise;
+    ``tests/test_energy_tank_contact.py``). A PI force loop on the robot's mass m
     against a contact spring k_env in parallel with the impedance (K, D) is stable for
     k_i < D (1 + k_p + K/k_env)/m (Routh): 50-80 /s at k_p = 2 on the 2 kN/m sponge
     (D = 110 N s/m with the sponge's damper, m = 5-8 kg at the table); 80 /s does chatter.

@@ -148,9 +148,11 @@ class LearnerConfig:
     learn_every: int = 4
     # Ω (P1 (10)) is committed once η passes this (its update gated by 1 − η/this instead of
     # 1 − η): while the lead passes to the robot, the SR's motion is less and less the
-    # demonstration and its phase slips back by its own tracking lag, which an Ω still
-    # following it read as a frequency 0.7% low (a figure-eight then drifted out of phase).
-    omega_commit_eta: float = 0.3
+    # demonstration and more its own, which an Ω still following it reads with the change of
+    # the robot's tracking lag (0.7% low in one run, 0.9% high in another over Zenoh; the
+    # figure-eight then drifted out of phase under the operator's hand). A skill change brings
+    # η to 0 within two seconds (λ1), which opens it again.
+    omega_commit_eta: float = 0.1
     afo: AFOConfig = field(default_factory=AFOConfig)
     dmp: DMPConfig = field(default_factory=DMPConfig)
     rls: RLSConfig = field(default_factory=RLSConfig)
