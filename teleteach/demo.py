@@ -15,10 +15,10 @@ from rich.table import Table
 
 from common.errors import StationError
 from common.netutil import free_tcp_port, loopback_endpoint
-from common.results import build_results, netem_entry, skills_from_trace
 from common.scenario import Scenario
 from common.skill_metrics import SUMMARY_HEADER, summary_rows
 from netem.profile import NetemProfile
+from teleteach.results import build_results, netem_entry, skills_from_trace
 
 _POLL_S = 0.2
 

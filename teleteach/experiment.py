@@ -21,12 +21,12 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-from common.results import build_results, netem_entry, skills_from_trace
 from common.scenario import Scenario, scenario_namer
 from netem.profile import NetemProfile, parse_profile
 from student_station.config import StudentConfig
 from student_station.skill_file import SkillLibrary
 from teacher_station.config import TeacherConfig
+from teleteach.results import build_results, netem_entry, skills_from_trace
 from teleteach.runtime import InprocRun, run_inproc, write_station_outputs
 
 TRANSPORTS = ("inproc", "zenoh")
