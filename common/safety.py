@@ -17,7 +17,7 @@ the teacher's handle renders onto the operator's hand.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -47,7 +47,8 @@ class SafetyConfig:
     # faster hits the table, and within the sponge's 2 cm no hold can stop it
     descent_max_m_s: float = 0.25
     # the collision threshold on the sensed force: twice the envelope's largest contact force
-    # (20 N mean + 80% swing = 36 N)
+    # (20 N mean + 80% swing = 36 N); on an arm whose tool bottoms out below it (the sponge at
+    # 60 N) the station lowers it to TOOL_FORCE_FRACTION of that (:func:`tool_limited`)
     force_max_n: float = 80.0
     # the command's push down onto the table: under the 55-60 N at which the sponge bottoms out
     # and the flange meets the table (a 200-500 N impact), 1.4× the envelope's largest force
@@ -94,6 +95,19 @@ class SafetyConfig:
                 f"safety.hold_s and resume_s must be in (0, 10] s, got {self.hold_s}, "
                 f"{self.resume_s}"
             )
+
+
+# the share of a tool's capacity at which the force reflex fires: above it the sponge is within
+# a few millimetres of bottoming out, and an arm still moving down then hits the table through
+# it (a one-tick 98 N impact in a delayed teleoperation without TDPA)
+TOOL_FORCE_FRACTION = 0.9
+
+
+def tool_limited(cfg: SafetyConfig, capacity_n: float | None) -> SafetyConfig:
+    """``cfg`` with the force threshold below the tool's capacity (N; None: no such limit)."""
+    if capacity_n is None or cfg.force_max_n <= TOOL_FORCE_FRACTION * capacity_n:
+        return cfg
+    return replace(cfg, force_max_n=TOOL_FORCE_FRACTION * capacity_n)
 
 
 _DQ_MAX = np.array(DQ_MAX_RAD_S, dtype=float)

@@ -22,7 +22,7 @@ from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.passivity import StudentPassivity
 from common.robot import Robot, SensorNoise
-from common.safety import Safety, log_crossings
+from common.safety import Safety, log_crossings, tool_limited
 from common.station_base import Divergence, PeerLink, StationClock
 from common.task_control import InertiaShaper, hold_force, inertial_wrench
 from common.trace import Trace
@@ -125,7 +125,10 @@ class StudentStation(StationClock):
         self.noise = SensorNoise(cfg.sensing.force_noise_n, self.rng)
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(cfg.start_xyz))
-        self.safety = Safety(cfg.safety, cfg.start_xyz, *self.robot.dyn.joint_limits)
+        scene = cfg.scene  # the sponge bottoms out at its spring times its travel
+        capacity = scene.sponge_stiffness_n_m * scene.sponge_travel_m if scene.table else None
+        safety_cfg = tool_limited(cfg.safety, capacity)
+        self.safety = Safety(safety_cfg, cfg.start_xyz, *self.robot.dyn.joint_limits)
         self.f_ext = np.zeros(3)
         self.eta = float(getattr(self.autonomy, "eta", 0.0))
         self._ref = self._hold_reference()
