@@ -65,7 +65,8 @@ def test_without_tdpa_a_100ms_channel_generates_energy_and_the_safety_layer_stop
     student = results["safety"]["student"]
     assert sum(v["count"] for k, v in student.items() if k != "torque") >= 1
     bounds = results_bounds(results)
-    assert bounds["max_force_n"] < 100.0 and bounds["max_deviation_m"] < 0.3, bounds
+    # measured: 54.5 N, 0.10 m (the force reflex fires below the sponge's 60 N bottoming force)
+    assert bounds["max_force_n"] < 1.5 * 54.5 and bounds["max_deviation_m"] < 0.3, bounds
     assert np.abs(trace["f_ext"]).max() < 100.0
     assert force_swing(trace, 10.0, DURATION_S) < 1.0
 
