@@ -135,16 +135,14 @@ def test_eta_one_freezes_learning_while_the_reference_keeps_playing():
     assert np.ptp(out["x_ref"][:, 0]) > 0.1
 
 
-def test_snapshot_reports_the_learned_state():
+def test_the_learned_state_names_what_moves():
     rng = np.random.default_rng(6)
     _, x, f = demonstration("line", 3.1, 6 * 2 * math.pi / 3.1, rng)
     learner = SkillLearner(LearnerConfig(), DT)
     run(learner, x, f)
-    snap = learner.snapshot()
-    assert snap["Omega"] == pytest.approx(3.1, rel=0.02)
-    assert list(snap["active"][:3]) == [False, True, False]  # only y moves
-    assert snap["amplitude"][1] == pytest.approx(0.08, rel=0.05)
-    assert snap["w_motion"].shape == (3, LearnerConfig().dmp.n_basis)
+    assert learner.Omega == pytest.approx(3.1, rel=0.02)
+    assert list(learner.active[:3]) == [False, True, False]  # only y moves
+    assert learner.afo.amplitude()[1] == pytest.approx(0.08, rel=0.05)
 
 
 def test_skill_player_reproduces_the_learner_reference():

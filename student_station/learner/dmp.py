@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from common.jit import kernel
+from student_station.learner.basis import basis, forcing
 from student_station.learner.config import DMPConfig
 
 
@@ -29,3 +30,18 @@ def dmp_step(x, xd, xdd, g, gamma, Omega, alpha_x, beta_x, dt):
         xdd[i] = Omega * Omega * (alpha_x * (beta_x * (g[i] - x[i]) - xd[i] / Omega) + gamma[i])
         xd[i] += dt * xdd[i]
         x[i] += dt * xd[i]
+
+
+@kernel(
+    "void(f8, f8, f8, f8[::1], f8, f8, f8[:, ::1], f8[:], f8, f8, f8[::1], f8[::1], f8[::1],"
+    " f8[::1], f8[::1], f8[::1])"
+)
+def play(s, Omega, dt, c, h, r, W, g, alpha_x, beta_x, x, xd, xdd, f_ref, psi, gamma):
+    """The reference at phase ``s``: γ = forcing of the weights W (P1 (11)-(12)), one step of
+    the DMP (9) on its motion rows, f_ref = its force rows (P1 (17))."""
+    n_m = x.shape[0]
+    basis(s, c, h, psi)
+    forcing(W, psi, r, gamma)
+    dmp_step(x, xd, xdd, g, gamma[:n_m], Omega, alpha_x, beta_x, dt)
+    for i in range(f_ref.shape[0]):
+        f_ref[i] = gamma[n_m + i]

@@ -18,7 +18,7 @@ from common.jit import kernel
 from student_station.learner.afo import Oscillators
 from student_station.learner.basis import PeriodicBasis, basis, forcing
 from student_station.learner.config import LearnerConfig
-from student_station.learner.dmp import dmp_step
+from student_station.learner.dmp import play
 from student_station.learner.rls import LocalRLS, rls_update
 from student_station.learner.skill import Skill
 from student_station.learner.svf import StateVariableFilter
@@ -212,22 +212,6 @@ class SkillLearner:
             self.lambda_fg.copy(),
         )
 
-    def snapshot(self) -> dict[str, np.ndarray | float]:
-        """What the dashboard shows of the learner (copies)."""
-        afo = self.afo
-        return {
-            "Omega": self.Omega,
-            "omega": self.omega_bar.copy(),
-            "active": self.active.copy(),
-            "amplitude": afo.amplitude(),
-            "offset": afo.alpha[:, 0].copy(),
-            "drive": afo.drive.copy(),
-            "lambda_fg": self.lambda_fg.copy(),
-            "w_motion": self.rls.W[:N_MOTION].copy(),
-            "w_force": self.rls.W[N_MOTION:].copy(),
-            "phase": self.s,
-        }
-
     # -- the learned skill ------------------------------------------------------------------
     def load(self, skill: Skill) -> None:
         """Start from a saved skill: its weights, Ω, anchor and phase. The DMP state starts at
@@ -262,21 +246,6 @@ class SkillLearner:
             xd0=self.xd_ref.copy(),
             dmp=self.cfg.dmp,
         )
-
-
-@kernel(
-    "void(f8, f8, f8, f8[::1], f8, f8, f8[:, ::1], f8[:], f8, f8, f8[::1], f8[::1], f8[::1],"
-    " f8[::1], f8[::1], f8[::1])"
-)
-def play(s, Omega, dt, c, h, r, W, g, alpha_x, beta_x, x, xd, xdd, f_ref, psi, gamma):
-    """The reference at phase ``s``: γ = forcing of the weights W (P1 (11)-(12)), one step of
-    the DMP (9) on its motion rows, f_ref = its force rows (P1 (17))."""
-    n_m = x.shape[0]
-    basis(s, c, h, psi)
-    forcing(W, psi, r, gamma)
-    dmp_step(x, xd, xdd, g, gamma[:n_m], Omega, alpha_x, beta_x, dt)
-    for i in range(f_ref.shape[0]):
-        f_ref[i] = gamma[n_m + i]
 
 
 @kernel("void(f8[:], f8[:], f8[::1], f8[::1])")

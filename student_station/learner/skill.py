@@ -9,7 +9,7 @@ import numpy as np
 
 from student_station.learner.basis import PeriodicBasis
 from student_station.learner.config import DMPConfig
-from student_station.learner.dmp import dmp_step
+from student_station.learner.dmp import play
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,21 +55,15 @@ class SkillPlayer:
         self.x = np.array(skill.x0, dtype=float)
         self.xd = np.array(skill.xd0, dtype=float)
         self.xdd = np.zeros(3)
+        self._f_ref = np.zeros(skill.w_force.shape[0])
+        self._psi = np.zeros(skill.dmp.n_basis)
+        self._gamma = np.zeros(self.W.shape[0])
 
     def step(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        sk = self.skill
-        Omega = sk.omega
-        self.s = (self.s + Omega * dt) % (2.0 * math.pi)
-        gamma = self.basis.forcing(self.W, self.basis(self.s))
-        dmp_step(
-            self.x,
-            self.xd,
-            self.xdd,
-            sk.anchor,
-            gamma[:3],
-            Omega,
-            sk.dmp.alpha_x,
-            sk.dmp.beta_x,
-            dt,
-        )
-        return self.x.copy(), self.xd.copy(), self.xdd.copy(), gamma[3:]
+        sk, b = self.skill, self.basis
+        self.s = (self.s + sk.omega * dt) % (2.0 * math.pi)
+        play(
+            self.s, sk.omega, dt, b.c, b.h, b.r, self.W, sk.anchor, sk.dmp.alpha_x,
+            sk.dmp.beta_x, self.x, self.xd, self.xdd, self._f_ref, self._psi, self._gamma,
+        )  # fmt: skip
+        return self.x.copy(), self.xd.copy(), self.xdd.copy(), self._f_ref.copy()
