@@ -1,4 +1,4 @@
-"""The ``teleteach`` command line (SPEC §1): stations, the demo, the benchmarks."""
+"""The ``teleteach`` command line: stations, the demo, the benchmarks."""
 
 from __future__ import annotations
 
@@ -307,7 +307,7 @@ def learn(
     config: ConfigOpt = None,
     set_: SetOpt = None,
 ) -> None:
-    """Learn a periodic skill offline from a recorded demonstration (SPEC §7)."""
+    """Learn a periodic skill offline from a recorded demonstration (docs/usage.md)."""
     import json
 
     from rich.progress import Progress
@@ -345,7 +345,7 @@ def bench(
     quick: Annotated[bool, typer.Option(help="Shorter runs (a smoke test of the bench).")] = False,
     scenario: ScenarioOpt = None,
 ) -> None:
-    """Benchmarks (SPEC §13): tick costs and breakdown, Zenoh round trip, deadline misses."""
+    """Benchmarks: tick costs and their breakdown, Zenoh round trip, deadline misses."""
     import json
 
     from rich.progress import Progress
