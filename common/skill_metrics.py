@@ -130,20 +130,8 @@ def _one_skill(skill: SkillSpec, center: np.ndarray, s: _Series, c: SkillCriteri
     has_xy = np.all(np.isfinite(s.xy), axis=1)
     has_fz = np.isfinite(s.fz)
 
-    # autonomy *reached* in this skill: η ≥ 0.99 after its lowest point in the demo window (at a
-    # skill change η is still 1 from the skill before until the operator's push brings it down,
-    # and it may bounce back before the new skill is learned; if it never comes down, the skill
-    # was autonomous from its start)
-    autonomous = in_skill & has_eta & (s.eta >= c.eta_autonomous)
-    demo_has_eta = in_demo & has_eta
-    if demo_has_eta.any():
-        idx = np.flatnonzero(demo_has_eta)
-        lowest = idx[np.argmin(s.eta[idx])]
-        autonomous &= np.arange(s.t.size) >= lowest
-    t_autonomous = float(s.t[np.argmax(autonomous)]) if autonomous.any() else None
-    cycles = None
-    if t_autonomous is not None:
-        cycles = (t_autonomous - t0) * skill.omega / (2.0 * math.pi)
+    t_autonomous = _t_autonomous(s, in_skill & has_eta, in_demo & has_eta, c.eta_autonomous)
+    cycles = None if t_autonomous is None else (t_autonomous - t0) * skill.omega / (2.0 * math.pi)
 
     if t_autonomous is None:
         demo_eta = in_demo & has_eta
@@ -153,32 +141,11 @@ def _one_skill(skill: SkillSpec, center: np.ndarray, s: _Series, c: SkillCriteri
     hands_off_eta = s.eta[in_hands_off & has_eta]
     eta_min_hands_off = _min(hands_off_eta)
 
-    omega_ho = s.omega[in_hands_off & has_omega]
-    omega_demo = s.omega[in_demo & has_omega]
-    if omega_ho.size:
-        omega_learned = float(np.mean(omega_ho))
-    elif omega_demo.size:
-        omega_learned = float(omega_demo[-1])
-    else:
-        omega_learned = None
-    omega_error = None
-    if omega_learned is not None:
-        omega_error = abs(omega_learned - skill.omega) / skill.omega
+    omega_learned = _omega_learned(s.omega[in_hands_off & has_omega], s.omega[in_demo & has_omega])
+    omega_error = None if omega_learned is None else abs(omega_learned - skill.omega) / skill.omega
 
-    m = in_hands_off & has_xy
-    motion_rmse, motion_shift = _best_shift(
-        lambda tau: center[:, None, None] + skill.position(skill.phase(s.t[m][None, :] + tau)),
-        s.xy[m].T[:, None, :],
-        skill,
-        max(skill.x.harmonics, skill.y.harmonics),
-    )
-    f = in_hands_off & has_fz
-    force_rmse, force_shift = _best_shift(
-        lambda tau: skill.fz.value(skill.phase(s.t[f][None, :] + tau))[None],
-        s.fz[f][None, None, :],
-        skill,
-        skill.fz.harmonics,
-    )
+    motion_rmse, motion_shift = _motion_fit(skill, center, s, in_hands_off & has_xy)
+    force_rmse, force_shift = _force_fit(skill, s, in_hands_off & has_fz)
 
     complete = in_hands_off & has_eta & has_xy & has_fz
     covered = _coverage(s.t[complete], t1, t2, s.step) >= COVERAGE_MIN
@@ -209,6 +176,53 @@ def _one_skill(skill: SkillSpec, center: np.ndarray, s: _Series, c: SkillCriteri
         "omega_error": omega_error,
         "hands_off_samples": int(np.count_nonzero(complete)),
     }
+
+
+def _t_autonomous(
+    s: _Series, skill_eta: np.ndarray, demo_eta: np.ndarray, eta_autonomous: float
+) -> float | None:
+    """When the skill reached autonomy (None if it did not), from its samples with η."""
+    # autonomy *reached* in this skill: η ≥ 0.99 after its lowest point in the demo window (at a
+    # skill change η is still 1 from the skill before until the operator's push brings it down,
+    # and it may bounce back before the new skill is learned; if it never comes down, the skill
+    # was autonomous from its start)
+    autonomous = skill_eta & (s.eta >= eta_autonomous)
+    if demo_eta.any():
+        idx = np.flatnonzero(demo_eta)
+        lowest = idx[np.argmin(s.eta[idx])]
+        autonomous &= np.arange(s.t.size) >= lowest
+    return float(s.t[np.argmax(autonomous)]) if autonomous.any() else None
+
+
+def _omega_learned(omega_hands_off: np.ndarray, omega_demo: np.ndarray) -> float | None:
+    """The learned Ω: its mean over the hands-off window, else its last value in the demo."""
+    if omega_hands_off.size:
+        return float(np.mean(omega_hands_off))
+    if omega_demo.size:
+        return float(omega_demo[-1])
+    return None
+
+
+def _motion_fit(
+    skill: SkillSpec, center: np.ndarray, s: _Series, m: np.ndarray
+) -> tuple[float | None, float | None]:
+    """The x-y RMSE and best shift of the samples ``m`` against the demonstrated shape."""
+    return _best_shift(
+        lambda tau: center[:, None, None] + skill.position(skill.phase(s.t[m][None, :] + tau)),
+        s.xy[m].T[:, None, :],
+        skill,
+        max(skill.x.harmonics, skill.y.harmonics),
+    )
+
+
+def _force_fit(skill: SkillSpec, s: _Series, f: np.ndarray) -> tuple[float | None, float | None]:
+    """The normal force's RMSE and best shift of the samples ``f`` against the demonstrated."""
+    return _best_shift(
+        lambda tau: skill.fz.value(skill.phase(s.t[f][None, :] + tau))[None],
+        s.fz[f][None, None, :],
+        skill,
+        skill.fz.harmonics,
+    )
 
 
 def _min(values: np.ndarray) -> float | None:

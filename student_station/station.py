@@ -42,6 +42,7 @@ from student_station.reference import (
     ReferenceSource,
 )
 from student_station.tank import EnergyTank
+from student_station.telemetry import TRACE_COLUMNS, record_trace
 from student_station.tracking import TeleopTracking
 
 if TYPE_CHECKING:
@@ -59,6 +60,23 @@ ETA_REARM = 0.1
 
 
 ZERO3 = np.zeros(3)
+
+
+def _default_reference(cfg: StudentConfig, dt: float, skill: Skill | None) -> ReferenceSource:
+    """The learner when learning or given a saved ``skill`` (started from it), else a hold."""
+    if cfg.learn or skill is not None:
+        return LearnerReference(cfg.learner, dt, skill)
+    return HoldReference()
+
+
+def _default_autonomy(cfg: StudentConfig, skill: Skill | None) -> AutonomySource:
+    """The configured fixed η, or else the autonomy law."""
+    if cfg.eta is not None:
+        return FixedAutonomy(cfg.eta)
+    law_cfg = cfg.autonomy
+    if skill is not None:  # a saved skill is run autonomously from the start
+        law_cfg = dataclasses.replace(law_cfg, eta0=1.0)
+    return AutonomyLaw(law_cfg)
 
 
 class StudentStation(StationClock):
@@ -88,21 +106,8 @@ class StudentStation(StationClock):
         self.link = PeerLink(
             self.role, transport, cfg.link, cfg.limits, self.clock, impairment, predicts=True
         )
-        if reference is None:
-            if cfg.learn or skill is not None:
-                reference = LearnerReference(cfg.learner, self.dt, skill)
-            else:
-                reference = HoldReference()
-        self.reference = reference
-        if autonomy is None:
-            if cfg.eta is not None:
-                autonomy = FixedAutonomy(cfg.eta)
-            else:
-                law_cfg = cfg.autonomy
-                if skill is not None:  # a saved skill is run autonomously from the start
-                    law_cfg = dataclasses.replace(law_cfg, eta0=1.0)
-                autonomy = AutonomyLaw(law_cfg)
-        self.autonomy = autonomy
+        self.reference = _default_reference(cfg, self.dt, skill) if reference is None else reference
+        self.autonomy = _default_autonomy(cfg, skill) if autonomy is None else autonomy
         self.force_pid = ForcePID(cfg.force)
         self._gains = gains_vector(cfg.teleop, cfg.impedance, cfg.hold)
         self.tank = EnergyTank(cfg.tank)
@@ -125,43 +130,22 @@ class StudentStation(StationClock):
         self.noise = SensorNoise(cfg.sensing.force_noise_n, self.rng)
         self.x_hold = self.robot.x.copy()
         self.divergence = Divergence(np.array(cfg.start_xyz))
-        scene = cfg.scene  # the sponge bottoms out at its spring times its travel
-        capacity = scene.sponge_stiffness_n_m * scene.sponge_travel_m if scene.table else None
-        safety_cfg = tool_limited(cfg.safety, capacity)
-        self.safety = Safety(safety_cfg, cfg.start_xyz, *self.robot.dyn.joint_limits)
+        self.safety = self._tool_safety()
         self.f_ext = np.zeros(3)
         self.eta = float(getattr(self.autonomy, "eta", 0.0))
         self._ref = self._hold_reference()
         self.bad_references = 0  # ticks whose reference was not finite (replaced by a hold)
         self.tracking = TeleopTracking(1e-3 * cfg.link.foh_max_ms)
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
-        self.trace = Trace(
-            {
-                "t": 1,
-                "t_clock": 1,
-                "x": 3,
-                "x_t": 3,
-                "f_ext": 3,
-                "f_h": 3,
-                "present": 1,
-                "coupling": 1,
-                "eta": 1,
-                "omega": 1,
-                "x_ref": 3,
-                "f_ref": 3,
-                "I_h": 1,
-                "I_s": 1,
-                "tank_j": 1,
-                "tank_scale": 1,
-                "tdpa_e_in": 1,
-                "tdpa_e_out": 1,
-                "tdpa_observed": 1,
-                "tdpa_beta": 1,
-                "tdpa_drift": 3,
-            },
-            every,
-            trace_capacity,
-        )
+        self.trace = Trace(TRACE_COLUMNS, every, trace_capacity)
+
+    def _tool_safety(self) -> Safety:
+        """The safety layer, its force limit kept below what the tool (the sponge) can take."""
+        cfg = self.cfg
+        scene = cfg.scene  # the sponge bottoms out at its spring times its travel
+        capacity = scene.sponge_stiffness_n_m * scene.sponge_travel_m if scene.table else None
+        safety_cfg = tool_limited(cfg.safety, capacity)
+        return Safety(safety_cfg, cfg.start_xyz, *self.robot.dyn.joint_limits)
 
     # -- one control tick -------------------------------------------------------------------
     def tick(self) -> None:
@@ -172,39 +156,78 @@ class StudentStation(StationClock):
         timer.lap(DYNAMICS)
         event = link.poll()
         timer.lap(MESSAGING)
+        self._on_link_event(event)
+        teacher = link.last if link.present else TEACHER_IDLE
+        x, xd = robot.x, robot.xd
+        span = self._step_shaping(xd)
+        ref = self._step_reference(x, xd, span)
+        w = link.coupling()
+        u = self._control_force(teacher, ref, w, x, xd)
+        self._command_safely(u, x, xd)
+        timer.lap(CONTROL)
+        link.publish(self._message)
+        timer.lap(MESSAGING)
+        self.divergence.check(x, self.f_ext)
+        if self.trace.due():
+            record_trace(self, teacher, ref, w, x)
+        if self.dashboard is not None:
+            self._log_dashboard(self.dashboard, ref, x)
+        timer.lap(LOGGING)
+        robot.step()
+        timer.lap(PHYSICS)
+        timer.end()
+        self.k += 1
+
+    def _on_link_event(self, event: str | None) -> None:
+        """Hold the pose where the teacher is lost (or never seen); restart the TDPA when back."""
+        link = self.link
         if event == "lost" or (event is None and not link.present and self.k == 0):
-            self.x_hold = robot.x.copy()
+            self.x_hold = self.robot.x.copy()
             self.tdpa.reset_drift()
         elif event == "present":  # observe the channel's energy from the peer's first message
             self.tdpa.restart(link.last.e_in, link.last.e_in_f)
-        teacher = link.last if link.present else TEACHER_IDLE
-        x, xd = robot.x, robot.xd
+
+    def _step_shaping(self, xd: np.ndarray) -> float:
+        """The inertia shaper's force over this tick; returns the tick's span (s)."""
         # every tick, so its filter stays current (over the ticks coasted through, if any)
         span = (1 + self._coasted) * self.dt
         self._coasted = 0
-        self._shaping = self.shaper.step(robot.dyn, xd, span)
+        self._shaping = self.shaper.step(self.robot.dyn, xd, span)
+        return span
+
+    def _step_reference(self, x: np.ndarray, xd: np.ndarray, span: float) -> Reference:
+        """The reference for this tick (learning from a demonstration), a hold if not finite."""
         # nothing is demonstrated while the teacher is away or the arm is held by its safety
         # layer: learning is frozen (η = 1 for it); the reference spans the ticks coasted
         # through too, so the learner keeps real time
-        demonstrating = link.present and self.safety.weight == 0.0
+        demonstrating = self.link.present and self.safety.weight == 0.0
         ref = self.reference.step(x, xd, self.f_ext, self.eta if demonstrating else 1.0, span)
         if not finite(ref.x_ref, ref.xd_ref, ref.xdd_ref, ref.f_ref, ref.omega):
             # never let it reach the controller
             self.bad_references += 1
             ref = self._hold_reference()
         self._ref = ref
-        w = link.coupling()
+        return ref
+
+    def _control_force(
+        self, teacher: TeacherState, ref: Reference, w: float, x: np.ndarray, xd: np.ndarray
+    ) -> np.ndarray:
+        """u_s while coupled to the teacher (its tracking measured once settled), else the hold."""
+        link = self.link
         if w > 0.0:
             if self.t_first_seen is None:
                 self.t_first_seen = link.coupled_since
             u = self._coupled_force(teacher, ref, w)
             if self.clock() - link.coupled_since >= self.cfg.metrics_settle_s:
                 self.tracking.add(self.clock(), x, float(self.f_ext[2]), teacher)
-        else:
-            self.force_pid.reset()
-            self._moment = None
-            u = hold_force(self.x_hold, x, xd, self.cfg.hold)
-        safety = self.safety
+            return u
+        self.force_pid.reset()
+        self._moment = None
+        return hold_force(self.x_hold, x, xd, self.cfg.hold)
+
+    def _command_safely(self, u: np.ndarray, x: np.ndarray, xd: np.ndarray) -> None:
+        """Command ``u`` and the moment through the safety layer, stepped first."""
+        robot, safety = self.robot, self.safety
         crossed = safety.step(
             self.sim_time(), self.dt, x, xd, self.f_ext, robot.q, robot.dq, robot.clamped
         )
@@ -213,41 +236,6 @@ class StudentStation(StationClock):
         if safety.weight > 0.0 and self._moment is not None:
             self._moment = (1.0 - safety.weight) * self._moment
         robot.command(safety.blend(u, x, xd), self._moment)
-        timer.lap(CONTROL)
-        link.publish(self._message)
-        timer.lap(MESSAGING)
-        self.divergence.check(x, self.f_ext)
-        if self.trace.due():
-            self.trace.record(
-                t=self.sim_time(),
-                t_clock=self.clock(),
-                x=x,
-                x_t=teacher.x,
-                f_ext=self.f_ext,
-                f_h=teacher.f_h,
-                present=float(link.present),
-                coupling=w,
-                eta=self.eta,
-                omega=ref.omega,
-                x_ref=ref.x_ref,
-                f_ref=ref.f_ref,
-                I_h=self.autonomy.terms[1],
-                I_s=self.autonomy.terms[2],
-                tank_j=self.tank.level_j,
-                tank_scale=self.tank_scale,
-                tdpa_e_in=self.tdpa.port.e_in,
-                tdpa_e_out=self.tdpa.port.e_out,
-                tdpa_observed=min(self.tdpa.port.observed_j, self.tdpa.force_port.observed_j),
-                tdpa_beta=self.tdpa.beta,
-                tdpa_drift=self.tdpa.drift,
-            )
-        if self.dashboard is not None:
-            self._log_dashboard(self.dashboard, ref, x)
-        timer.lap(LOGGING)
-        robot.step()
-        timer.lap(PHYSICS)
-        timer.end()
-        self.k += 1
 
     def _log_dashboard(self, log: StationLogger, ref: Reference, x: np.ndarray) -> None:
         """The dashboard's signals (SPEC §10) at its rates; one x-y strip per period of Ω."""

@@ -26,7 +26,7 @@ from common.transport import Transport
 from netem.model import Impairment
 from teacher_station.config import TeacherConfig
 from teacher_station.controller import command, gains_vector, render_force
-from teacher_station.operator import ScriptedOperator
+from teacher_station.operator import OperatorOutput, ScriptedOperator
 
 if TYPE_CHECKING:
     from common.dashboard_logger import StationLogger
@@ -109,24 +109,62 @@ class TeacherStation(StationClock):
         timer.lap(DYNAMICS)
         event = link.poll()
         timer.lap(MESSAGING)
-        if event == "present" and self.scenario_t0 is None:
-            self.scenario_t0 = self.sim_time()
-            self.scenario_t0_clock = self.clock()
-        if event == "lost":
-            self.x_hold = robot.x.copy()
-        elif event == "present":  # observe the channel's energy from the peer's first message
-            self.tdpa.port.restart(link.last.e_in)
+        self._on_link_event(event)
         x, xd = robot.x, robot.xd
         t_scn = self.scenario_time()
         op = self.operator.step(t_scn if t_scn is not None else -1.0, x, xd)
         self.f_h = op.f_h
         student = link.last if link.present else STUDENT_IDLE
         w = link.coupling()
-        u, u_remote = np.empty(3), np.zeros(3)
+        u_remote = np.zeros(3)
+        u = self._control_force(student, op.f_h, w, x, xd, u_remote)
+        coriolis = self._add_handle_dynamics(u, xd)
+        # a released handle is braked as far as the student does not lead it
+        d_release = self.release.step(op.f_h, student.eta * w, self.dt)
+        if d_release > 0.0:
+            u -= d_release * xd
+        self._command_safely(u, u_remote, coriolis, x, xd)
+        timer.lap(CONTROL)
+        link.publish(self._message)
+        timer.lap(MESSAGING)
+        self.divergence.check(x, op.f_h)
+        if self.trace.due():
+            self._record_trace(student, op, u_remote, x)
+        if self.dashboard is not None:
+            self._log_dashboard(self.dashboard, x, op.f_h, u_remote)
+        timer.lap(LOGGING)
+        robot.apply_tool_force(op.f_h)  # the operator's hand is part of the simulated world
+        robot.step()
+        timer.lap(PHYSICS)
+        timer.end()
+        self.k += 1
+
+    def _on_link_event(self, event: str | None) -> None:
+        """Start the scenario when the student first appears; hold the pose where it is lost."""
+        link = self.link
+        if event == "present" and self.scenario_t0 is None:
+            self.scenario_t0 = self.sim_time()
+            self.scenario_t0_clock = self.clock()
+        if event == "lost":
+            self.x_hold = self.robot.x.copy()
+        elif event == "present":  # observe the channel's energy from the peer's first message
+            self.tdpa.port.restart(link.last.e_in)
+
+    def _control_force(
+        self,
+        student: StudentState,
+        f_h: np.ndarray,
+        w: float,
+        x: np.ndarray,
+        xd: np.ndarray,
+        u_remote: np.ndarray,
+    ) -> np.ndarray:
+        """The TR's force while coupled (its rendered part into ``u_remote``), else the hold."""
         if w > 0.0:
+            link, u = self.link, np.empty(3)
             # the rendered contact (ramped in with the coupling) through the passivity controller
             f_render = self.tdpa.step(
-                w * render_force(student.f_ext, self.cfg.render_gain), op.f_h, xd, student.e_in,
+                w * render_force(student.f_ext, self.cfg.render_gain), f_h, xd, student.e_in,
                 self.dt,
             )  # fmt: skip
             # first order: with the student's (8) also predicting to second order, the round
@@ -139,8 +177,12 @@ class TeacherStation(StationClock):
                 student.eta, w, x_s, student.xd, f_render, self.delay_damper(f_render), x, xd,
                 self.x_hold, self._gains, u_remote, u,
             )  # fmt: skip
-        else:
-            u = hold_force(self.x_hold, x, xd, self.cfg.hold)
+            return u
+        return hold_force(self.x_hold, x, xd, self.cfg.hold)
+
+    def _add_handle_dynamics(self, u: np.ndarray, xd: np.ndarray) -> np.ndarray:
+        """Add the handle's shaping and Coriolis forces to ``u``; returns the Coriolis wrench."""
+        robot = self.robot
         # the handle as a light, decoupled mass (its acceleration over any ticks coasted
         # through), free of the arm's task-space Coriolis and centrifugal forces: the free arm
         # moves along joint-space paths, ẍ = Λ⁻¹f + J̇q̇, which pushed the handle up and down
@@ -149,46 +191,46 @@ class TeacherStation(StationClock):
         coriolis = inertial_wrench(robot.dyn, ZERO3)  # −Λ₆ J̇q̇
         u += coriolis[:3]
         self._coasted = 0
-        # a released handle is braked as far as the student does not lead it
-        d_release = self.release.step(op.f_h, student.eta * w, self.dt)
-        if d_release > 0.0:
-            u -= d_release * xd
-        crossed = self.safety.step(
+        return coriolis
+
+    def _command_safely(
+        self,
+        u: np.ndarray,
+        u_remote: np.ndarray,
+        coriolis: np.ndarray,
+        x: np.ndarray,
+        xd: np.ndarray,
+    ) -> None:
+        """Command ``u`` and the Coriolis moment through the safety layer, stepped first."""
+        robot, safety = self.robot, self.safety
+        crossed = safety.step(
             self.sim_time(), self.dt, x, xd, u_remote, robot.q, robot.dq, robot.clamped
         )
         if crossed:
-            log_crossings(self.role, crossed, self.safety, self.sim_time())
-        robot.command(self.safety.blend(u, x, xd), (1.0 - self.safety.weight) * coriolis[3:])
-        timer.lap(CONTROL)
-        link.publish(self._message)
-        timer.lap(MESSAGING)
-        self.divergence.check(x, op.f_h)
-        if self.trace.due():
-            self.trace.record(
-                t=self.sim_time(),
-                t_clock=self.clock(),
-                x=x,
-                x_s=student.x,
-                f_h=op.f_h,
-                f_ext_s=student.f_ext,
-                f_render=u_remote,
-                present=float(link.present),
-                eta=student.eta,
-                skill=float(op.skill),
-                tdpa_e_in=self.tdpa.port.e_in,
-                tdpa_e_out=self.tdpa.port.e_out,
-                tdpa_observed=self.tdpa.port.observed_j,
-                tdpa_alpha=self.tdpa.alpha,
-                delay_damping=self.delay_damping,
-            )
-        if self.dashboard is not None:
-            self._log_dashboard(self.dashboard, x, op.f_h, u_remote)
-        timer.lap(LOGGING)
-        robot.apply_tool_force(op.f_h)  # the operator's hand is part of the simulated world
-        robot.step()
-        timer.lap(PHYSICS)
-        timer.end()
-        self.k += 1
+            log_crossings(self.role, crossed, safety, self.sim_time())
+        robot.command(safety.blend(u, x, xd), (1.0 - safety.weight) * coriolis[3:])
+
+    def _record_trace(
+        self, student: StudentState, op: OperatorOutput, u_remote: np.ndarray, x: np.ndarray
+    ) -> None:
+        """One row of the trace."""
+        self.trace.record(
+            t=self.sim_time(),
+            t_clock=self.clock(),
+            x=x,
+            x_s=student.x,
+            f_h=op.f_h,
+            f_ext_s=student.f_ext,
+            f_render=u_remote,
+            present=float(self.link.present),
+            eta=student.eta,
+            skill=float(op.skill),
+            tdpa_e_in=self.tdpa.port.e_in,
+            tdpa_e_out=self.tdpa.port.e_out,
+            tdpa_observed=self.tdpa.port.observed_j,
+            tdpa_alpha=self.tdpa.alpha,
+            delay_damping=self.delay_damping,
+        )
 
     def _log_dashboard(
         self, log: StationLogger, x: np.ndarray, f_h: np.ndarray, f_remote: np.ndarray

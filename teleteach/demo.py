@@ -100,22 +100,10 @@ def run_demo(
     logs = {role: out / f"{role}.log" for role in ("student", "teacher")}
     t0 = time.monotonic()
     console.print(f"demo: session {session}, student listens on {endpoint}, {duration:g} s")
-    sets = {
-        "student": [f"sensing.seed={seed}", *student_sets],
-        "teacher": list(teacher_sets),
-    }
-    if tdpa is not None:
-        for role in sets:
-            sets[role].append(f"tdpa.enabled={'true' if tdpa else 'false'}")
-    # the student names the skills it saves after the scenario the teacher runs
-    extra = {"student": ["--skills", str(out / "skills")], "teacher": []}
-    if netem is not None and not netem.is_null:
-        for role in extra:
-            extra[role] += ["--netem", profile_argument(netem), "--netem-seed", str(seed)]
+    sets = _station_sets(seed, student_sets, teacher_sets, tdpa)
     server = _start_viewer(rerun, console)  # serve: one viewer for both station processes
     station_rerun = f"connect:{server.url}" if server is not None else rerun
-    for role in extra:
-        extra[role] += ["--rerun", station_rerun]
+    extra = _station_extra(out, netem, seed, station_rerun)
     try:
         for role in ("student", "teacher"):
             cmd = station_command(
@@ -129,26 +117,79 @@ def run_demo(
                 sets[role],
                 extra[role],
             )
-            with logs[role].open("w") as log:
-                procs[role] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+            procs[role] = _start_station(cmd, logs[role])
         _wait(procs, logs, console, duration if progress else None)
     finally:
-        if server is not None:
-            console.print(f"demo: the web viewer stops with the demo ({server.web_url})")
-            server.stop()
-        for p in procs.values():
-            if p.poll() is None:
-                p.terminate()
-        for p in procs.values():
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop(procs, server, console)
     wall = time.monotonic() - t0
+    results = _demo_results(scenario, seed, out, wall, netem)
+    dashboard = _merge_dashboard(rerun)
+    if dashboard is not None:
+        results["dashboard"] = str(dashboard)
+    (out / "results.json").write_text(json.dumps(results, indent=2))
+    return results
+
+
+def _station_sets(
+    seed: int,
+    student_sets: list[str] | tuple[str, ...],
+    teacher_sets: list[str] | tuple[str, ...],
+    tdpa: bool | None,
+) -> dict[str, list[str]]:
+    """Each station's ``--set`` items: the student's sensor seed, the TDPA switch, the caller's."""
+    sets = {
+        "student": [f"sensing.seed={seed}", *student_sets],
+        "teacher": list(teacher_sets),
+    }
+    if tdpa is not None:
+        for role in sets:
+            sets[role].append(f"tdpa.enabled={'true' if tdpa else 'false'}")
+    return sets
+
+
+def _station_extra(
+    out: Path, netem: NetemProfile | None, seed: int, station_rerun: str
+) -> dict[str, list[str]]:
+    """Each station's further arguments: the skill library, the impairment, the dashboard."""
+    # the student names the skills it saves after the scenario the teacher runs
+    extra = {"student": ["--skills", str(out / "skills")], "teacher": []}
+    if netem is not None and not netem.is_null:
+        for role in extra:
+            extra[role] += ["--netem", profile_argument(netem), "--netem-seed", str(seed)]
+    for role in extra:
+        extra[role] += ["--rerun", station_rerun]
+    return extra
+
+
+def _start_station(cmd: list[str], log_path: Path) -> subprocess.Popen:
+    """A station's process, its output (stdout and stderr) written to ``log_path``."""
+    with log_path.open("w") as log:
+        return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+
+
+def _stop(procs: dict[str, subprocess.Popen], server, console: Console) -> None:
+    """Stop the web viewer (if any) and the stations still running (killed after 10 s)."""
+    if server is not None:
+        console.print(f"demo: the web viewer stops with the demo ({server.web_url})")
+        server.stop()
+    for p in procs.values():
+        if p.poll() is None:
+            p.terminate()
+    for p in procs.values():
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def _demo_results(
+    scenario: Scenario, seed: int, out: Path, wall: float, netem: NetemProfile | None
+) -> dict:
+    """``results.json`` (SPEC §6) from the reports and traces the two stations wrote in ``out``."""
     reports = {r: json.loads((out / f"{r}.json").read_text()) for r in ("teacher", "student")}
     trace = dict(np.load(out / "student_trace.npz"))
     skills = skills_from_trace(scenario, trace, reports["teacher"]["scenario_t0_clock"])
-    results = build_results(
+    return build_results(
         scenario,
         "zenoh",
         seed,
@@ -159,11 +200,6 @@ def run_demo(
         skills=skills,
         traces=(dict(np.load(out / "teacher_trace.npz")), trace),
     )
-    dashboard = _merge_dashboard(rerun)
-    if dashboard is not None:
-        results["dashboard"] = str(dashboard)
-    (out / "results.json").write_text(json.dumps(results, indent=2))
-    return results
 
 
 def compile_kernels(console: Console) -> None:
@@ -288,19 +324,13 @@ def print_bench(b: dict, console: Console) -> None:
     table.add_column("figure")
     table.add_column("median", justify="right")
     table.add_column("p99", justify="right")
-    table.add_row(
-        "floor: mj_step + Pinocchio terms (µs)",
-        f"{b['floor_us']['median']:.1f}",
-        f"{b['floor_us']['p99']:.1f}",
-    )
+    _stats_row(table, "floor: mj_step + Pinocchio terms (µs)", b["floor_us"])
     for role, st in b["station_tick_us"].items():
-        table.add_row(f"{role} tick (µs)", f"{st['median']:.1f}", f"{st['p99']:.1f}")
+        _stats_row(table, f"{role} tick (µs)", st)
         for name, sec in b["breakdown_by_station_us"][role].items():
-            table.add_row(f"  {name}", f"{sec['median']:.1f}", f"{sec['p99']:.1f}")
-    lt, lq = b["learner_tick_us"], b["learner_quality"]
-    table.add_row(
-        "learner tick, 3 motion + 3 force, N=50 (µs)", f"{lt['median']:.1f}", f"{lt['p99']:.1f}"
-    )
+            _stats_row(table, f"  {name}", sec)
+    lq = b["learner_quality"]
+    _stats_row(table, "learner tick, 3 motion + 3 force, N=50 (µs)", b["learner_tick_us"])
     theirs = lq["pydmps_rmse_mm"]
     table.add_row(
         "circle reproduction RMSE: teleteach / pydmps batch (mm)",
@@ -308,14 +338,8 @@ def print_bench(b: dict, console: Console) -> None:
         "",
     )
     r = b["rtt_us"]
-    table.add_row(
-        "Zenoh RTT, project path (µs)",
-        f"{r['project']['median']:.0f}",
-        f"{r['project']['p99']:.0f}",
-    )
-    table.add_row(
-        "Zenoh RTT, bare (µs)", f"{r['bare_zenoh']['median']:.0f}", f"{r['bare_zenoh']['p99']:.0f}"
-    )
+    _stats_row(table, "Zenoh RTT, project path (µs)", r["project"], digits=0)
+    _stats_row(table, "Zenoh RTT, bare (µs)", r["bare_zenoh"], digits=0)
     table.add_row("RTT ratio project / bare", f"{r['ratio']:.2f}", "")
     table.add_row("in-process real-time factor", f"{b['inproc_realtime_factor']:.2f}", "")
     ps = b["paper_scenario"]
@@ -326,13 +350,24 @@ def print_bench(b: dict, console: Console) -> None:
         "",
     )
     for role, st in ps["tick_us"].items():
-        table.add_row(f"  {role} full tick (µs)", f"{st['median']:.1f}", f"{st['p99']:.1f}")
+        _stats_row(table, f"  {role} full tick (µs)", st)
     d = b["deadline_misses"]
     table.add_row(
         "late ticks: stations / bare loops",
         f"{100 * d['project']:.2f}% / {100 * d['bare_loop']:.2f}%",
         "",
     )
+    _overhead_rows(table, b)
+    console.print(table)
+
+
+def _stats_row(table: Table, figure: str, st: dict, digits: int = 1) -> None:
+    """A row of ``figure``'s median and p99 with ``digits`` decimals."""
+    table.add_row(figure, f"{st['median']:.{digits}f}", f"{st['p99']:.{digits}f}")
+
+
+def _overhead_rows(table: Table, b: dict) -> None:
+    """The rows of the figures a bench may leave out: the dashboard's, netem's, TDPA's, sweep's."""
     if "dashboard_tick_ratio" in b:
         dv = b["dashboard_tick_us"]
         table.add_row(
@@ -355,4 +390,3 @@ def print_bench(b: dict, console: Console) -> None:
             f"{sw['sim_s_per_wall_s']:.2f} / {sw['serial_sim_s_per_wall_s']:.2f}",
             f"×{sw['speedup']:.2f}",
         )
-    console.print(table)

@@ -195,13 +195,7 @@ def run_experiment(
     todo = [i for i, r in enumerate(results) if r is None]
     if len(todo) < len(runs):
         console.print(f"experiment: {len(runs) - len(todo)} of {len(runs)} runs already done")
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed:.0f}/{task.total:.0f} s simulated"),
-        TimeRemainingColumn(),
-    )
-    with Progress(*columns, console=console, transient=True) as bar:
+    with _progress_bar(console) as bar:
         task = bar.add_task(
             f"{scenario.name} {transport}: {len(todo)} runs", total=duration * len(todo)
         )
@@ -221,34 +215,57 @@ def run_experiment(
                 rerun,
             )
         else:
-            from teleteach.demo import run_demo
-
-            for i in todo:
-                spec = runs[i]
-                results[i] = run_demo(
-                    scenario_path,
-                    scenario,
-                    f"exp-{uuid.uuid4().hex[:8]}",
-                    None,
-                    duration,
-                    dirs[i],
-                    config,
-                    console,
-                    seed=spec.seed,
-                    student_sets=student_sets,
-                    teacher_sets=teacher_sets,
-                    progress=False,
-                    netem=spec.profile,
-                    tdpa=spec.tdpa,
-                    rerun=f"save:{dirs[i] / 'dashboard.rrd'}" if rerun else "off",
-                )
-                bar.update(task, advance=duration)
+            demo_args = (scenario_path, scenario, config, console, student_sets, teacher_sets)
+            _run_zenoh(demo_args, runs, dirs, todo, duration, results, bar, task, rerun)
     done = [r for r in results if r is not None]
+    _write_sweep(done, out)
+    return done
+
+
+def _progress_bar(console: Console) -> Progress:
+    """The sweep's progress bar, in seconds simulated."""
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f} s simulated"),
+        TimeRemainingColumn(),
+    )
+    return Progress(*columns, console=console, transient=True)
+
+
+def _run_zenoh(demo_args, runs, dirs, todo, duration, results, bar, task, rerun) -> None:
+    """The runs ``todo`` over Zenoh, one at a time (two station processes each)."""
+    from teleteach.demo import run_demo
+
+    scenario_path, scenario, config, console, student_sets, teacher_sets = demo_args
+    for i in todo:
+        spec = runs[i]
+        results[i] = run_demo(
+            scenario_path,
+            scenario,
+            f"exp-{uuid.uuid4().hex[:8]}",
+            None,
+            duration,
+            dirs[i],
+            config,
+            console,
+            seed=spec.seed,
+            student_sets=student_sets,
+            teacher_sets=teacher_sets,
+            progress=False,
+            netem=spec.profile,
+            tdpa=spec.tdpa,
+            rerun=f"save:{dirs[i] / 'dashboard.rrd'}" if rerun else "off",
+        )
+        bar.update(task, advance=duration)
+
+
+def _write_sweep(done: list[dict], out: Path) -> None:
+    """The sweep's ``summary.csv`` and plots in ``out``."""
     write_summary_csv(done, out / "summary.csv")
     from teleteach.plots import plot_sweep
 
     plot_sweep([summary_row(r) for r in done], out)
-    return done
 
 
 def _run_inproc_pool(
