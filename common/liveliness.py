@@ -1,4 +1,4 @@
-"""Peer presence from the stream of valid messages (SPEC §4): present, gone, back.
+"""Peer presence from the stream of valid messages: present, gone, back.
 
 The peer is *present* while its last valid message is younger than ``timeout_s``; a transport
 that offers liveliness tokens (Zenoh) can also report a vanished peer sooner. Pure: time is

@@ -1,4 +1,4 @@
-"""Lockstep runner: both stations stepped on simulated time in one process (SPEC §3).
+"""Lockstep runner: both stations stepped on simulated time in one process.
 
 Each round ticks every station once, then flushes the bus, so each direction carries one tick of
 latency whatever the stepping order. Deterministic for a given seed; as fast as the CPU allows.

@@ -1,4 +1,4 @@
-"""Fixed-rate control loop on the monotonic clock, with absolute deadlines (SPEC §3).
+"""Fixed-rate control loop on the monotonic clock, with absolute deadlines.
 
 Catch-up policy. Tick k is due at ``t0 + k·period``; deadlines never drift. A tick that starts
 late runs at once, without sleeping, so short hiccups are absorbed by running the next ticks

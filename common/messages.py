@@ -1,4 +1,4 @@
-"""Wire messages: the versioned msgpack schema and its validation (SPEC §4).
+"""Wire messages: the versioned msgpack schema and its validation.
 
 :func:`encode` / :func:`decode` are pure; :class:`~common.receiver.Receiver` is the stateful
 validator one station keeps for its peer's stream. Every rejection is a
@@ -21,7 +21,7 @@ from common.errors import MessageError
 SCHEMA_VERSION = 2  # 2: the teacher's e_in_f (TDPA force channel)
 KINDS = ("teacher", "student")
 
-#: Rejections of the content of one message (SPEC §6 ``rejected``).
+#: Rejections of the content of one message (results.json ``network.rejected``).
 CONTENT_REJECTIONS = (
     "malformed",
     "version",

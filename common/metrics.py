@@ -1,4 +1,4 @@
-"""Figures of merit shared by the reports: RMSE after the best time shift (SPEC §6, §7)."""
+"""Figures of merit shared by the reports: RMSE after the best time shift."""
 
 from __future__ import annotations
 

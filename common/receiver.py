@@ -1,4 +1,4 @@
-"""The stateful validator of one peer's stream (SPEC §4; figures for SPEC §6).
+"""The stateful validator of one peer's stream (and its figures in results.json).
 
 :class:`Receiver` decodes each payload with :func:`common.messages.decode`, then checks its
 sequence and age, counts rejections by kind and keeps one-way delay statistics
@@ -157,7 +157,7 @@ class Receiver:
         }
 
     def stats(self) -> dict:
-        """Counters and delay figures for SPEC §6 ``network``."""
+        """Counters and delay figures for results.json ``network``."""
         return {
             "received": self.received,
             "accepted": self.accepted,

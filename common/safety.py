@@ -1,4 +1,4 @@
-"""Safety reflexes of one arm (SPEC §15), in the spirit of libfranka's reflexes and
+"""Safety reflexes of one arm, in the spirit of libfranka's reflexes and
 ros2_control's limits: a workspace box around the station's workspace centre, a Cartesian
 speed limit, a force limit (collision threshold) and the joints' position, velocity and torque
 limits. Pure: the arm's state in, the weight of the compliant hold out.
@@ -37,7 +37,7 @@ class SafetyConfig:
 
     enabled: bool = True
     # the box, from the station's workspace centre (m): ±25 cm across the table keeps it inside
-    # the 0.5 m of SPEC §6's divergence check (its corner is 0.43 m out), twice the envelope's
+    # the 0.5 m of the divergence check (its corner is 0.43 m out), twice the envelope's
     # largest amplitude (12 cm); below the centre the table stops the arm first
     box_lo_m: tuple[float, float, float] = (-0.25, -0.25, -0.10)
     box_hi_m: tuple[float, float, float] = (0.25, 0.25, 0.25)
@@ -214,7 +214,7 @@ class Safety:
         return u
 
     def summary(self) -> dict:
-        """``{limit: {"count", "t_s"}}`` (SPEC §15), ``t_s`` the first crossing's station time."""
+        """``{limit: {"count", "t_s"}}``, ``t_s`` the first crossing's station time."""
         return {name: {"count": self.counts[name], "t_s": self.first_s[name]} for name in LIMITS}
 
 

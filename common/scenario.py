@@ -1,4 +1,4 @@
-"""Scenario files (SPEC §5): periodic skills demonstrated one after the other, loaded from TOML.
+"""Scenario files: periodic skills demonstrated one after the other, loaded from TOML.
 
 Each skill gives x, y (m, offsets from the workspace centre) and the normal force fz (N, negative =
 pressing down) as Fourier series in the demonstrated phase θ = ω (t − t_start). Loading is pure

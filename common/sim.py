@@ -2,7 +2,7 @@
 
 The only module that imports MuJoCo. The URDF is compiled through ``MjSpec`` with the fingers
 welded closed, torque motors on the 7 arm joints, the same armature as :mod:`common.dynamics`, a
-site at the tool face, and on request a table with a soft sponge contact (SPEC §2).
+site at the tool face, and on request a table with a soft sponge contact.
 """
 
 from __future__ import annotations

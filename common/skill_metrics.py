@@ -1,4 +1,4 @@
-"""Per-skill learning metrics of SPEC §6 from a run's decimated time series.
+"""Per-skill learning metrics of results.json from a run's decimated time series.
 
 Given the scenario and the student's trace (time, autonomy level η, learned base frequency Ω, tool
 x-y position and measured normal force), each skill gets the figures ``results.json`` reports:
@@ -28,7 +28,7 @@ SUMMARY_HEADER = ("skill", "learned", "cycles", "Ω learned/true", "motion", "fo
 
 @dataclass(frozen=True)
 class SkillCriteria:
-    """The thresholds of SPEC §6 for calling a skill learned."""
+    """The thresholds for calling a skill learned."""
 
     eta_autonomous: float = 0.99  # η that counts as autonomous (t_autonomous)
     eta_hold: float = 0.9  # η every hands-off sample must keep
@@ -45,15 +45,15 @@ def skill_metrics(
     fz: np.ndarray,
     criteria: SkillCriteria = SkillCriteria(),  # noqa: B008 - frozen, immutable default
 ) -> list[dict]:
-    """The per-skill results of SPEC §6, one dict per skill in scenario order, from the
+    """The per-skill results of results.json, one dict per skill in scenario order, from the
     student's series sampled at times ``t`` (n,) s: autonomy ``eta`` (n,), learned base frequency
     ``omega`` (n,) rad/s, tool position ``xy`` (n, 2) m in the base frame (absolute) and normal
     force ``fz`` (n,) N. Keys: ``name, learned, t_start, t_autonomous, cycles_to_learn,
-    omega_true, omega_learned, motion_rmse_m, force_rmse_n`` (SPEC §6) and the extras
+    omega_true, omega_learned, motion_rmse_m, force_rmse_n`` and the extras
     ``motion_shift_s, force_shift_s`` (best τ: the demonstrated shape at ``t + τ`` is compared with
     the sample at ``t``), ``eta_min_demo, eta_min_hands_off, omega_error, hands_off_samples``.
     Non-finite samples are ignored per quantity; undefined figures are None; a skill is learned
-    only if its hands-off window is covered (≥ 95 %) by complete samples and every SPEC §6
+    only if its hands-off window is covered (≥ 95 %) by complete samples and every
     criterion holds."""
     t = np.asarray(t, dtype=float).reshape(-1)
     n = t.size
@@ -71,7 +71,7 @@ def skill_metrics(
 
 
 def summary_rows(skills: list[dict]) -> list[tuple[str, ...]]:
-    """Human-readable rows of the SPEC §6 per-skill results for the CLI's table (columns as in
+    """Human-readable rows of the per-skill results for the CLI's table (columns as in
     :data:`SUMMARY_HEADER`): name, learned, cycles to learn, Ω learned/true (rad/s), motion RMSE
     (mm), force RMSE (N) and the minimum η of the demo; "—" where a figure is undefined."""
     rows = []

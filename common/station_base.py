@@ -251,7 +251,7 @@ class StationClock:
 
 
 class Divergence:
-    """Running check of SPEC §6 ``diverged``: |x − centre| > 0.5 m, |f| > 200 N, non-finite."""
+    """Running check of results.json ``diverged``: |x − centre| > 0.5 m, |f| > 200 N, non-finite."""
 
     MAX_DEVIATION_M = 0.5
     MAX_FORCE_N = 200.0

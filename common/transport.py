@@ -20,7 +20,7 @@ def peer_of(role: str) -> str:
 
 
 def state_key(session: str, role: str) -> str:
-    """Zenoh key expression of a station's state topic (SPEC §4)."""
+    """Zenoh key expression of a station's state topic."""
     return f"teleteach/{session}/{role}/state"
 
 

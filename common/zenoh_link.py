@@ -1,4 +1,4 @@
-"""The Zenoh transport (SPEC §4): the only module of the project that imports ``zenoh``.
+"""The Zenoh transport: the only module of the project that imports ``zenoh``.
 
 One session per process. A station publishes its state with explicit QoS (drop on congestion,
 high priority, express), reads the peer's state from a ring channel without blocking, and watches

@@ -1,4 +1,4 @@
-"""Network impairment between the stations (SPEC §9): the spec and the per-direction model."""
+"""Network impairment between the stations: the spec and the per-direction model."""
 
 from netem.model import REORDER_HOLD_S, Impairment, K
 from netem.profile import NetemProfile, parse_profile

@@ -1,5 +1,5 @@
 """Impairment profiles: one :class:`~netem.spec.NetemConfig` per direction, from one spec (both
-directions), ``"A | B"`` (teacher→student | student→teacher) or a ``.toml`` file (SPEC §9).
+directions), ``"A | B"`` (teacher→student | student→teacher) or a ``.toml`` file.
 Every error is a :class:`~netem.spec.NetemError` naming the field and the bad value.
 """
 

@@ -1,4 +1,4 @@
-"""The network impairment spec, in Linux ``tc netem`` vocabulary (SPEC §9).
+"""The network impairment spec, in Linux ``tc netem`` vocabulary.
 
 A spec is a string ``delay=50ms,jitter=10ms,loss=5%,burst=4,dup=1%,reorder=2%,rate=1mbit,seed=3``
 (also ``dist=uniform``, ``limit=500``; ``""``, ``none`` or ``off`` for no impairment) or the same

@@ -1,4 +1,4 @@
-"""The student station's configuration: one dataclass per component, composed (SPEC §8)."""
+"""The student station's configuration: one dataclass per component, composed."""
 
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ class StudentConfig:
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
     impedance: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # K_s, D_s of P1 (6)
     hold: Gains = field(default_factory=lambda: Gains(4000.0, 180.0))  # safe state: stiff hold
-    safety: SafetyConfig = field(default_factory=SafetyConfig)  # the arm's reflexes (SPEC §15)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)  # the arm's reflexes
     sensing: SensingConfig = field(default_factory=SensingConfig)
     panda: PandaConfig = field(default_factory=PandaConfig)
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(table=True))

@@ -52,7 +52,7 @@ SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
 AUTONOMY_HOLD_S = 0.2  # η may not rise for this long after a stall (its errors are the stall's)
-ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned (SPEC §6) and is saved
+ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned and is saved
 # η must fall below this (the human has taken the lead back: a new demonstration) before the
 # next save; a dip that bounces back to 1 (seen at 0.5-0.7 when the operator's first push of a
 # new skill eases off) would save the old skill again under the new one's name
@@ -238,7 +238,7 @@ class StudentStation(StationClock):
         robot.command(safety.blend(u, x, xd), self._moment)
 
     def _log_dashboard(self, log: StationLogger, ref: Reference, x: np.ndarray) -> None:
-        """The dashboard's signals (SPEC §10) at its rates; one x-y strip per period of Ω."""
+        """The dashboard's signals at its rates; one x-y strip per period of Ω."""
         k, t = self.k, self.sim_time()
         if log.due_scalar(k):
             nan = float("nan")
@@ -348,7 +348,7 @@ class StudentStation(StationClock):
 
     # -- reporting ------------------------------------------------------------------------
     def report(self) -> dict:
-        """This station's figures: network (SPEC §6) and teleoperation tracking."""
+        """This station's figures: network and teleoperation tracking."""
         return {
             "role": self.role,
             "sim_s": self.sim_time(),

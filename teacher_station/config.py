@@ -26,7 +26,7 @@ class TeacherConfig:
     pull_prediction_s: float = 0.1
     shaping: ShapingConfig = field(default_factory=ShapingConfig)  # the handle's apparent mass
     hold: Gains = field(default_factory=lambda: Gains(300.0, 40.0))  # handle safe state
-    safety: SafetyConfig = field(default_factory=SafetyConfig)  # the arm's reflexes (SPEC §15)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)  # the arm's reflexes
     release: ReleaseConfig = field(default_factory=ReleaseConfig)  # a released handle is braked
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     panda: PandaConfig = field(default_factory=PandaConfig)

@@ -1,4 +1,4 @@
-"""The scripted, physically coupled human operator holding the teacher robot's handle (SPEC §5).
+"""The scripted, physically coupled human operator holding the teacher robot's handle.
 
 During a skill's demo the hand is a spring-damper in x-y towards the demonstrated shape and presses
 with the demonstrated normal force ``fz`` in z (P1 §3.3: it keeps doing so as the robot gains

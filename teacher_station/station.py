@@ -235,7 +235,7 @@ class TeacherStation(StationClock):
     def _log_dashboard(
         self, log: StationLogger, x: np.ndarray, f_h: np.ndarray, f_remote: np.ndarray
     ) -> None:
-        """The dashboard's signals (SPEC §10) at its rates."""
+        """The dashboard's signals at its rates."""
         k, t = self.k, self.sim_time()
         if log.due_scalar(k):
             delay = self.link.delay_s

@@ -1,4 +1,5 @@
-"""``teleteach bench``: the benchmarks of SPEC §13, every figure from one run on one machine.
+"""``teleteach bench``: the benchmarks, every figure from one run on one machine
+(docs/performance.md).
 
 Ratios (project against a baseline measured in the same run) are what carry across machines.
 """
@@ -111,7 +112,7 @@ def dashboard_tick_ratio(scenario: Scenario, seconds: float, repeats: int = 3) -
     """Both stations in process with the dashboard saving to a file (the default rates)
     against none: wall time per round of both ticks, off and on alternately ``repeats`` times
     (this VM's speed drifts by more than the effect within a minute), and the ratio of the
-    sums (SPEC §13 ``dashboard_tick_ratio``)."""
+    sums (``dashboard_tick_ratio``)."""
     from common.dashboard import parse_mode
 
     walls = {"off": 0.0, "on": 0.0}

@@ -1,4 +1,4 @@
-"""``teleteach demo``: both stations as two processes over Zenoh on loopback (SPEC §1)."""
+"""``teleteach demo``: both stations as two processes over Zenoh on loopback."""
 
 from __future__ import annotations
 
@@ -185,7 +185,7 @@ def _stop(procs: dict[str, subprocess.Popen], server, console: Console) -> None:
 def _demo_results(
     scenario: Scenario, seed: int, out: Path, wall: float, netem: NetemProfile | None
 ) -> dict:
-    """``results.json`` (SPEC §6) from the reports and traces the two stations wrote in ``out``."""
+    """``results.json`` from the reports and traces the two stations wrote in ``out``."""
     reports = {r: json.loads((out / f"{r}.json").read_text()) for r in ("teacher", "student")}
     trace = dict(np.load(out / "student_trace.npz"))
     skills = skills_from_trace(scenario, trace, reports["teacher"]["scenario_t0_clock"])
@@ -274,7 +274,7 @@ def _wait(
 
 
 def print_skills(results: dict, console: Console) -> None:
-    """The per-skill table (SPEC §6): learned, cycles to learn, Ω, hands-off errors."""
+    """The per-skill table: learned, cycles to learn, Ω, hands-off errors."""
     table = Table(title=f"skills: {results['scenario']} over {results['transport']}")
     for name in SUMMARY_HEADER:
         table.add_column(name, justify="left" if name == "skill" else "right")

@@ -1,7 +1,7 @@
 """``teleteach experiment``: a sweep of network-impairment profiles × TDPA on/off × seeds, each run
 to the scenario's end, in process (in parallel over the cores) or over Zenoh (one at a time).
 
-Each run writes ``<out>/<run>/results.json`` (SPEC §6) beside its traces and skills; a run whose
+Each run writes ``<out>/<run>/results.json`` beside its traces and skills; a run whose
 ``results.json`` is already there is not redone (the sweep is resumable). The sweep writes
 ``summary.csv`` (one row per run) and PNG plots against delay and loss.
 """

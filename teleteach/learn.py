@@ -1,4 +1,4 @@
-"""``teleteach learn``: the online learner run offline on a recorded demonstration (SPEC §7)."""
+"""``teleteach learn``: the online learner run offline on a recorded demonstration."""
 
 from __future__ import annotations
 
@@ -85,7 +85,7 @@ def learn(
     progress: Callable[[int, int], None] | None = None,
     source: str = "recording",
 ):
-    """Run the learner over a recording; returns the skill and the report of SPEC §7."""
+    """Run the learner over a recording; returns the skill and its report."""
     grid, xi, fi = resample(t, x, f, dt)
     learner = SkillLearner(cfg, dt)
     n = len(grid)

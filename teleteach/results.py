@@ -1,4 +1,4 @@
-"""``results.json`` (SPEC §6) assembled from the two stations' reports, and its summary table."""
+"""``results.json`` assembled from the two stations' reports, and its summary table."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from netem.profile import NetemProfile, parse_profile
 
 
 def netem_entry(profile: NetemProfile | None) -> dict:
-    """results.json ``netem``: the teacher→student settings at top level (SPEC §6), the
+    """results.json ``netem``: the teacher→student settings at top level, the
     profile's label, and the student→teacher settings."""
     profile = profile or parse_profile("none")
     return {
@@ -39,7 +39,7 @@ def _skill_entries(scenario: Scenario) -> list[dict]:
 
 
 def skills_from_trace(scenario: Scenario, trace: dict, t0_clock: float | None) -> list[dict]:
-    """SPEC §6 per-skill metrics from the student's trace (``t_clock``, ``eta``, ``omega``,
+    """Per-skill metrics from the student's trace (``t_clock``, ``eta``, ``omega``,
     ``x``, ``f_ext``, ``present``) and the teacher's scenario start on the same clock (both
     stations stamp with the deadline clock: lockstep simulated time, or wall time)."""
     if t0_clock is None or len(trace.get("t_clock", ())) == 0:

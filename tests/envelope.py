@@ -1,5 +1,5 @@
-"""A seeded generator of skills and operators from the envelope of SPEC §14: what the student
-must learn. Each draw is a scenario dict (SPEC §5) with the skill's true base frequency.
+"""A seeded generator of skills and operators from the envelope (README, "What it can learn"):
+what the student must learn. Each draw is a scenario dict with the skill's true base frequency.
 
 The envelope: base frequency 0.8-4 rad/s; amplitudes 2-12 cm on each moving axis; ellipses,
 lines along any direction in the plane, 1:2 and 1:3 Lissajous figures on either axis; contact
@@ -32,7 +32,7 @@ def _amp(rng) -> float:
 
 
 def _motion(kind: str, rng) -> tuple[dict, dict, str]:
-    """x and y Fourier series (SPEC §5) of one drawn shape, and its description."""
+    """x and y Fourier series of one drawn shape, and its description."""
     if kind == "ellipse":
         sense = float(rng.choice([-1.0, 1.0]))
         ax, ay = _amp(rng), _amp(rng)
@@ -133,8 +133,8 @@ def _series(axis: dict) -> str:
 
 
 def to_toml(scenario: dict, lines: list[str]) -> str:
-    """The scenario as a TOML file (SPEC §5), each skill's description as its comment."""
-    out = [f"# Drawn from the envelope of SPEC §14 by tests/envelope.py ({scenario['name']}).",
+    """The scenario as a TOML file, each skill's description as its comment."""
+    out = [f"# Drawn from the envelope by tests/envelope.py ({scenario['name']}).",
            f'name = "{scenario["name"]}"', f"center = {list(scenario['center'])!r}", "",
            "[operator]  # " + lines[-1]]  # fmt: skip
     out += [f"{key} = {value:.1f}" for key, value in scenario["operator"].items()]

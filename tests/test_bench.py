@@ -1,4 +1,4 @@
-"""``teleteach bench --json`` reports every figure of SPEC §13 it promises (not their values:
+"""``teleteach bench --json`` reports every figure it promises (not their values:
 tests never assert wall-clock times)."""
 
 from __future__ import annotations

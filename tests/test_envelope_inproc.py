@@ -5,8 +5,8 @@ and its shape reproduced hands-off, nothing diverges and no safety limit is cros
 The draw is ``TELETEACH_ENVELOPE_SEED`` (default 2: a 1:2 Lissajous figure at 1.76 rad/s, an
 8 × 12 cm ellipse at 2.94 rad/s and a line at 3.52 rad/s; 150 s simulated, about a minute).
 Other seeds check other draws: ``TELETEACH_ENVELOPE_SEED=7 uv run pytest -m slow -k envelope``.
-The contact force of fast, wide skills is not yet reproduced within SPEC's 2 N (docs/decisions.md,
-"Fast wide skills"): its miss is bounded here, and `learned` is not asserted.
+The contact force of fast, wide skills is not yet reproduced within the 2 N of `learned`
+(docs/decisions.md, "Fast wide skills"): its miss is bounded here, and `learned` is not asserted.
 """
 
 from __future__ import annotations

@@ -59,7 +59,7 @@ def learned(request):
 def test_frequency_is_found_within_4_periods_and_stays(learned):
     shape, omega, _, learner, out = learned
     assert settle_periods(out["Omega"], omega) <= 4.0
-    if shape == "line":  # the idle x axis must not pin Ω to the floor (SPEC §12)
+    if shape == "line":  # the idle x axis must not pin Ω to the floor
         assert not learner.active[0] and learner.active[1]
 
 

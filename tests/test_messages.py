@@ -1,4 +1,4 @@
-"""Wire messages (SPEC §4): round trips, every rejection kind, counters, delay statistics."""
+"""Wire messages: round trips, every rejection kind, counters, delay statistics."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Network impairment (SPEC §9): measured statistics match the spec; parsing names bad fields."""
+"""Network impairment: measured statistics match the spec; parsing names bad fields."""
 
 from __future__ import annotations
 

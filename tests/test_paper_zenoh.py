@@ -25,7 +25,7 @@ def test_teleteach_demo_learns_all_five_skills_over_zenoh(background_demo):
     print("\n" + "\n".join(rows))
     print("loop:", {r: results["loop"][r]["on_time_fraction"] for r in ("teacher", "student")})
     assert [s["name"] for s in results["skills"]] == ["S1", "S2", "S3", "S4", "S5"]
-    # the bound here is "learned" (SPEC §6); the ≤ 8 cycles bound is the in-process
+    # the bound here is "learned"; the ≤ 8 cycles bound is the in-process
     # test's: over Zenoh S3's hand-over varies with the timing (7.3 and 10.3 cycles measured)
     for s in results["skills"]:
         assert s["learned"], s

@@ -1,4 +1,4 @@
-"""Per-skill learning metrics (SPEC §6) on synthetic series with known answers."""
+"""Per-skill learning metrics on synthetic series with known answers."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Learner parameters (P1 Table 2, §6.1; SPEC §8), one frozen dataclass per component."""
+"""Learner parameters (P1 Table 2, §6.1), one frozen dataclass per component."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ class AFOConfig:
     omega_gain: tuple[float, float] = (0.25, 0.5)
     omega0_rad_s: float = 2.0  # initial ω of every oscillator
     # lower bound (P1: Ω is a denominator in (9), (16)); P1's 1 rad/s is above the slowest
-    # skills a person teaches (SPEC §14: 0.8 rad/s), which it pinned to a harmonic
+    # skills a person teaches (0.8 rad/s), which it pinned to a harmonic
     omega_min_rad_s: float = 0.5
     omega_max_rad_s: float = 20.0
     error_full: float = 0.5  # normalised error at which ν, μ reach their maximum
@@ -104,7 +104,7 @@ class RLSConfig:
     """RLS of the DMP and force weights, P1 (13)-(17), forgetting factor from P1 (27).
 
     λ_fg = 1 − Ω·dt / (2π k): a memory of k periods, k short (0.5) while the error is large and
-    long (8) when it is small (SPEC §12: at 1 kHz Table 2's [0.99, 0.9996] would be 0.1–2.5 s).
+    long (8) when it is small (at 1 kHz Table 2's [0.99, 0.9996] would be 0.1–2.5 s).
     """
 
     p0: float = 1.0  # P(0)
@@ -124,7 +124,7 @@ class RLSConfig:
 @dataclass(frozen=True)
 class FilterConfig:
     """State-variable filter giving x, ẋ, ẍ (and the force) for the RLS targets; its group delay
-    2ζ/ω_c is compensated by learning each sample at its own, delayed phase (SPEC §12)."""
+    2ζ/ω_c is compensated by learning each sample at its own, delayed phase."""
 
     omega_c_rad_s: float = 25.0
     zeta: float = 1.0 / math.sqrt(2.0)

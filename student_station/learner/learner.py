@@ -2,7 +2,7 @@
 
 Per tick: the oscillators track every dimension of x_s and f_ext,s; Ω is the minimum of the
 (half-period averaged) frequencies of the dimensions that really carry periodic content (P1 (10),
-SPEC §12); the phase advances at Ω; the DMP weights (motion) and the force weights are updated by
+); the phase advances at Ω; the DMP weights (motion) and the force weights are updated by
 RLS at each filtered sample's own, delayed phase; the DMP (P1 (9)) is integrated to give
 x_ref, ẋ_ref, ẍ_ref, and f_ref = γ_f(s) (P1 (17)).
 """
