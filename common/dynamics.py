@@ -16,7 +16,6 @@ from common.panda import (
     ARM_JOINTS,
     FINGER_JOINTS,
     FLANGE,
-    SPONGE_HALF_THICKNESS_M,
     TOOL_FRAME,
     PandaConfig,
     panda_urdf_path,
@@ -99,10 +98,14 @@ def build_pinocchio_model(cfg: PandaConfig) -> pin.Model:
         np.eye(3), np.array([0, 0, cfg.tool_offset_m])
     )
     model.addFrame(pin.Frame(TOOL_FRAME, parent, flange, placement, pin.FrameType.OP_FRAME))
-    # The tool pad's mass, rigidly attached at its rest position (its travel is a few mm).
-    pad_in_flange = np.array([0.0, 0.0, cfg.tool_offset_m - SPONGE_HALF_THICKNESS_M])
-    pad_in_joint = model.frames[flange].placement.act(pad_in_flange)
-    model.inertias[parent] += pin.Inertia(cfg.sponge_mass_kg, pad_in_joint, 1e-5 * np.eye(3))
+    # The tool's mass, rigidly attached (a sponge pad at its rest position: its travel is a few
+    # mm), its inertia given in the flange frame.
+    placement = model.frames[flange].placement
+    com = placement.act(np.array([0.0, 0.0, cfg.tool_offset_m + cfg.tool_com_m]))
+    inertia = np.diag(cfg.tool_inertia_kg_m2)
+    if len(set(cfg.tool_inertia_kg_m2)) > 1:  # (an isotropic inertia is the same in any frame)
+        inertia = placement.rotation @ inertia @ placement.rotation.T
+    model.inertias[parent] += pin.Inertia(cfg.sponge_mass_kg, com, inertia)
     model.armature[:] = cfg.armature_kg_m2
     return model
 

@@ -17,9 +17,7 @@ FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 FLANGE = "panda_hand"  # the body the tool (sponge or handle) is mounted on
 TOOL_FRAME = "tool"
 SPONGE_HALF_SIZE_M = (0.035, 0.035, 0.01)  # the pad box (half extents)
-SPONGE_HALF_THICKNESS_M = SPONGE_HALF_SIZE_M[
-    2
-]  # frame / site at the sponge's contact face, added to both models
+SPONGE_HALF_THICKNESS_M = SPONGE_HALF_SIZE_M[2]  # the tool point is at the pad's contact face
 
 # Limits of the real Panda (Franka datasheet, also in the URDF).
 TAU_MAX_NM = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
@@ -45,6 +43,10 @@ class PandaConfig:
     joint_damping_nm_s: float = 0.05  # viscous joint friction, simulated only (unmodelled)
     tool_offset_m: float = 0.14  # tool contact face along the flange z axis, from panda_hand
     sponge_mass_kg: float = 0.05  # the tool pad (sponge on the student, handle on the teacher)
+    # the tool's centre of mass along the tool axis from the tool point (the pad's centre is
+    # half its thickness behind its face) and its principal inertia in the flange frame
+    tool_com_m: float = -SPONGE_HALF_THICKNESS_M
+    tool_inertia_kg_m2: tuple[float, float, float] = (1e-5, 1e-5, 1e-5)
     q_nominal: tuple[float, ...] = (0.0, 0.1, 0.0, -2.2, 0.0, 2.3, 0.785)  # posture seed
 
     def __post_init__(self) -> None:
@@ -56,5 +58,14 @@ class PandaConfig:
             raise ValueError(f"tool_offset_m must be in [0, 0.3] m, got {self.tool_offset_m}")
         if not 0.0 < self.sponge_mass_kg <= 1.0:
             raise ValueError(f"sponge_mass_kg must be in (0, 1] kg, got {self.sponge_mass_kg}")
+        if not -0.1 <= self.tool_com_m <= 0.1:
+            raise ValueError(f"tool_com_m must be in [-0.1, 0.1] m, got {self.tool_com_m}")
+        if len(self.tool_inertia_kg_m2) != 3 or not all(
+            0.0 < i <= 0.1 for i in self.tool_inertia_kg_m2
+        ):
+            raise ValueError(
+                "tool_inertia_kg_m2 must be three values in (0, 0.1] kg m², "
+                f"got {self.tool_inertia_kg_m2}"
+            )
         if len(self.q_nominal) != 7:
             raise ValueError(f"q_nominal needs 7 joint angles, got {len(self.q_nominal)}")

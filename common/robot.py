@@ -12,7 +12,7 @@ from common.dynamics import PandaDynamics
 from common.jit import kernel
 from common.linalg import spd_solve
 from common.panda import PandaConfig
-from common.sim import PandaSim, SceneConfig
+from common.sim import PandaSim, SceneConfig, with_tool
 from common.task_control import R_TOOL_DOWN, PostureConfig, Torque, task_torque
 
 
@@ -62,6 +62,7 @@ class Robot:
     def __init__(
         self, panda: PandaConfig, scene: SceneConfig, posture: PostureConfig, start_xyz
     ) -> None:
+        panda = with_tool(panda, scene)  # both models carry the scene's tool
         self.sim = PandaSim(panda, scene)
         self.dyn = PandaDynamics(panda)
         self.posture = posture

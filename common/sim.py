@@ -1,32 +1,23 @@
-"""MuJoCo simulation of one Panda (and, for the student, its table and sponge).
+"""MuJoCo simulation of one Panda (and, for the student, its table and its tool).
 
-The only module that imports MuJoCo. The URDF is compiled through ``MjSpec`` with the fingers
-welded closed, torque motors on the 7 arm joints, the same armature as :mod:`common.dynamics`, a
-site at the tool face, and on request a table with a soft sponge contact.
+``PandaSim`` steps the model :mod:`common.sim_model` builds, and applies the contact forces the
+solver does not produce: the sponge pad's sliding friction, or the dough's force on the rolling
+pin (:mod:`common.dough`). With :mod:`common.sim_model`, the only modules that import MuJoCo.
 """
 
 from __future__ import annotations
 
 import math
-import re
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from common.dough import Dough
 from common.jit import kernel
-from common.panda import (
-    ARM_JOINTS,
-    FLANGE,
-    SPONGE_HALF_SIZE_M,
-    TAU_MAX_NM,
-    TOOL_FRAME,
-    PandaConfig,
-    panda_description_dir,
-    panda_urdf_path,
-)
+from common.panda import ARM_JOINTS, FLANGE, TOOL_FRAME, PandaConfig
+from common.sim_model import SceneConfig, build_model, with_tool
 
-_TABLE_HALF_M = (0.35, 0.5, 0.02)
+__all__ = ["PandaSim", "SceneConfig", "build_model", "with_tool"]
 
 
 @kernel("b1(i4[:, :], i4[:], f8[:], f8[:, :], i8, f8[::1], f8, f8, f8[::1], f8[::1], f8[::1])")
@@ -63,133 +54,6 @@ def read_state(qpos, qvel, qfrc_constraint, qfrc_friction, q_out, dq_out, tau_c_
         tau_c_out[j] = qfrc_constraint[j] + qfrc_friction[j]
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    """The world around one robot. ``table`` is False for the teacher (free space, a handle)."""
-
-    timestep_s: float = 0.001
-    table: bool = False
-    table_height_m: float = 0.20  # height of the table top in the robot base frame
-    table_x_m: float = 0.55  # centre of the table top (its edge stays clear of the base)
-    sponge_stiffness_n_m: float = 2000.0  # the sponge pad's compression spring
-    sponge_damping_n_s_m: float = 10.0
-    sponge_travel_m: float = 0.03  # compression before it bottoms out
-    # Pad-table contact: near-rigid (direct solref, impedance close to 1), so the compliance
-    # felt at the tool is the sponge's spring.
-    contact_solref: tuple[float, float] = (-1e5, -600.0)
-    contact_solimp: tuple[float, ...] = (0.99, 0.99, 0.001, 0.5, 2.0)
-    friction: float = 0.3  # Coulomb coefficient sponge-table (regularised, see PandaSim)
-    friction_v_eps_m_s: float = 0.005  # below this sliding speed friction turns viscous
-
-    def __post_init__(self) -> None:
-        if not 0.0001 <= self.timestep_s <= 0.01:
-            raise ValueError(f"timestep_s must be in [0.0001, 0.01] s, got {self.timestep_s}")
-        if not 0.0 <= self.friction <= 2.0:
-            raise ValueError(f"friction must be in [0, 2], got {self.friction}")
-        if not 100.0 <= self.sponge_stiffness_n_m <= 1e5:
-            raise ValueError(
-                f"sponge_stiffness_n_m must be in [100, 1e5] N/m, got {self.sponge_stiffness_n_m}"
-            )
-        if not 0.0 <= self.sponge_damping_n_s_m <= 1e3:
-            raise ValueError(
-                f"sponge_damping_n_s_m must be in [0, 1000], got {self.sponge_damping_n_s_m}"
-            )
-        if not 0.001 <= self.sponge_travel_m <= 0.1:
-            raise ValueError(
-                f"sponge_travel_m must be in [0.001, 0.1] m, got {self.sponge_travel_m}"
-            )
-
-
-def _urdf_for_mujoco() -> str:
-    mesh_dir = panda_description_dir() / "meshes" / "collision"
-    compiler = (
-        f'<mujoco><compiler meshdir="{mesh_dir}" strippath="true" discardvisual="true" '
-        'fusestatic="false"/></mujoco>'
-    )
-    return re.sub(
-        r"(<robot[^>]*>)", lambda m: m.group(1) + compiler, panda_urdf_path().read_text(), count=1
-    )
-
-
-def build_model(panda: PandaConfig, scene: SceneConfig) -> mujoco.MjModel:
-    """Compile the robot (and scene) into a MuJoCo model."""
-    spec = mujoco.MjSpec.from_string(_urdf_for_mujoco())
-    for eq in list(spec.equalities):  # the finger <mimic> constraint
-        spec.delete(eq)
-    for joint in list(spec.joints):  # weld the fingers closed
-        if joint.name not in ARM_JOINTS:
-            spec.delete(joint)
-    spec.option.timestep = scene.timestep_s
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    # Robot links may touch the table but not each other (contype 1, conaffinity 0).
-    for geom in spec.geoms:
-        geom.contype, geom.conaffinity = 1, 0
-    for name in ARM_JOINTS:
-        joint = spec.joint(name)
-        joint.armature = panda.armature_kg_m2
-        joint.damping = [panda.joint_damping_nm_s, 0.0, 0.0]
-        act = spec.add_actuator()
-        act.name = name
-        act.target = name
-        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-        act.ctrllimited = True
-        i = ARM_JOINTS.index(name)
-        act.ctrlrange = [-TAU_MAX_NM[i], TAU_MAX_NM[i]]
-    flange = spec.body(FLANGE)
-    site = flange.add_site()
-    site.name = TOOL_FRAME
-    site.pos = [0.0, 0.0, panda.tool_offset_m]
-    # The sponge: a light pad on a slide joint along the tool axis, held by a spring-damper
-    # (its compression is the sponge's), touching the table through a near-rigid contact.
-    # MuJoCo's soft contacts are not springs under a sliding, force-controlled load (their
-    # penetration follows the applied acceleration), so the compliance is a joint's.
-    pad = flange.add_body()
-    pad.name = "sponge"
-    pad.pos = [0.0, 0.0, panda.tool_offset_m - SPONGE_HALF_SIZE_M[2]]
-    pad.explicitinertial = True
-    pad.mass = panda.sponge_mass_kg
-    pad.ipos = [0.0, 0.0, 0.0]
-    pad.inertia = [1e-5, 1e-5, 1e-5]
-    slide = pad.add_joint()
-    slide.name = "sponge"
-    slide.type = mujoco.mjtJoint.mjJNT_SLIDE
-    slide.axis = [0.0, 0.0, 1.0]  # along the tool: negative = compressed towards the flange
-    slide.range = [-scene.sponge_travel_m, 0.0]
-    slide.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-    slide.stiffness = [scene.sponge_stiffness_n_m, 0.0, 0.0]
-    slide.damping = [scene.sponge_damping_n_s_m, 0.0, 0.0]
-    sponge = pad.add_geom()
-    sponge.name = "sponge"
-    sponge.type = mujoco.mjtGeom.mjGEOM_BOX
-    sponge.size = list(SPONGE_HALF_SIZE_M)
-    sponge.mass = 0.0
-    sponge.margin = 0.002  # keeps the resting contact detected from step to step
-    sponge.contype, sponge.conaffinity = 2, 2
-    sponge.condim = 1  # frictionless in the solver: sliding friction is applied by PandaSim
-    sponge.solref = list(scene.contact_solref)
-    sponge.solimp = list(scene.contact_solimp)
-    sponge.rgba = [0.95, 0.85, 0.2, 1.0]
-    if scene.table:
-        # The table: a box the robot's links collide with, and at its top surface a plane only
-        # the sponge collides with (plane-box is analytic: a third of the cost of box-box).
-        table = spec.worldbody.add_geom()
-        table.name = "table"
-        table.type = mujoco.mjtGeom.mjGEOM_BOX
-        table.size = list(_TABLE_HALF_M)
-        table.pos = [scene.table_x_m, 0.0, scene.table_height_m - _TABLE_HALF_M[2]]
-        table.contype, table.conaffinity = 0, 1
-        table.rgba = [0.6, 0.5, 0.4, 1.0]
-        top = spec.worldbody.add_geom()
-        top.name = "table_top"
-        top.type = mujoco.mjtGeom.mjGEOM_PLANE
-        top.size = [_TABLE_HALF_M[0], _TABLE_HALF_M[1], 0.01]
-        top.pos = [scene.table_x_m, 0.0, scene.table_height_m]
-        top.contype, top.conaffinity = 0, 2
-        top.condim = 1
-        top.rgba = [0.0, 0.0, 0.0, 0.0]
-    return spec.compile()
-
-
 class PandaSim:
     """One simulated Panda, torque-controlled at the model timestep."""
 
@@ -203,13 +67,16 @@ class PandaSim:
         if not np.array_equal(self._dofs, np.arange(7)):
             raise RuntimeError(f"arm joints are not the first 7 dofs: {self._dofs}")
         self._flange_body = self.model.body(FLANGE).id
-        self._pad_body = self.model.body("sponge").id
+        tool = "sponge" if scene.roller is None else "roller"
+        self._pad_body = self.model.body(tool).id
         self._zero3 = np.zeros(3)
         self._qfrc_tool = np.zeros(self.model.nv)
-        self._qfrc_friction = np.zeros(self.model.nv)
+        # the contact forces PandaSim applies itself: the pad's friction or the dough's force
+        self._qfrc_contact = np.zeros(self.model.nv)
         self._vel6 = np.zeros(6)
         self._f_friction = np.zeros(3)
-        self._pad_geom = self.model.geom("sponge").id
+        self._pad_geom = self.model.geom(tool).id
+        self.dough: Dough | None = None
         self._eps2 = scene.friction_v_eps_m_s**2
         self._point = np.zeros(3)
         self._friction_on = False
@@ -230,7 +97,7 @@ class PandaSim:
 
     def reset(self, q: np.ndarray) -> None:
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:7] = q  # the sponge (dof 7) starts uncompressed
+        self.data.qpos[:7] = q  # the sponge (dof 7, if any) starts uncompressed
         mujoco.mj_forward(self.model, self.data)
 
     def read(self, q_out: np.ndarray, dq_out: np.ndarray, tau_contact_out: np.ndarray) -> None:
@@ -240,16 +107,26 @@ class PandaSim:
             self._qpos,
             self._qvel,
             self._qfrc_constraint,
-            self._qfrc_friction,
+            self._qfrc_contact,
             q_out,
             dq_out,
             tau_contact_out,
         )
 
+    def place_dough(self, dough: Dough | None) -> None:
+        """Put a piece of dough under the rolling pin (None takes it away)."""
+        if dough is not None and self.scene.roller is None:
+            raise ValueError("dough needs a rolling pin: set scene.roller")
+        self.dough = dough
+        self._qfrc_contact[:] = 0.0
+
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques (clamped by the motors' ranges) and advance one timestep."""
-        self._friction()
-        np.add(self._qfrc_tool, self._qfrc_friction, out=self._qfrc_applied)
+        if self.dough is not None:
+            self._dough()
+        elif self.scene.roller is None:
+            self._friction()
+        np.add(self._qfrc_tool, self._qfrc_contact, out=self._qfrc_applied)
         self._ctrl[:] = tau
         mujoco.mj_step(self.model, self.data)
 
@@ -274,7 +151,7 @@ class PandaSim:
             on = pad_friction(
                 con.geom, con.efc_address, d.efc_force, con.pos, self._pad_geom, self._vel6,
                 self.scene.friction, self._eps2, self._point, self._f_friction,
-                self._qfrc_friction,
+                self._qfrc_contact,
             )  # fmt: skip
         if on:
             mujoco.mj_applyFT(
@@ -284,12 +161,25 @@ class PandaSim:
                 self._zero3,
                 self._point,
                 self._pad_body,
-                self._qfrc_friction,
+                self._qfrc_contact,
             )
         elif self._friction_on:
             self._f_friction[:] = 0.0
-            self._qfrc_friction[:] = 0.0
+            self._qfrc_contact[:] = 0.0
         self._friction_on = on
+
+    def _dough(self) -> None:
+        """The dough's force on the pin, from the pin's axis position and velocity at the
+        start of this step, applied through the axis."""
+        d = self.data
+        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self._site, self._vel6, 0)
+        dough = self.dough
+        dough.step_into(d.site_xpos[self._site], self._vel6[3:], self.dt)
+        self._qfrc_contact[:] = 0.0
+        mujoco.mj_applyFT(
+            self.model, d, dough.force, self._zero3, dough.point, self._flange_body,
+            self._qfrc_contact,
+        )  # fmt: skip
 
     def set_tool_force(self, f: np.ndarray) -> None:
         """Apply force ``f`` (3,) at the tool point (the operator's hand), held until changed."""

@@ -6,9 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from common.dough import RollerConfig
+from common.dynamics import PandaDynamics
 from common.panda import TAU_MAX_NM, PandaConfig
 from common.robot import Robot
-from common.sim import PandaSim, SceneConfig
+from common.sim import PandaSim, SceneConfig, with_tool
 from common.task_control import PostureConfig, limit_torque
 
 TABLE_Z = SceneConfig().table_height_m
@@ -30,6 +32,25 @@ def test_mujoco_and_pinocchio_agree_on_tool_position_and_inertia(dynamics, panda
     assert worst_pos < 1e-3  # the required bound; in fact they agree to rounding
     assert worst_pos < 1e-9
     assert worst_M < 1e-9  # same armature and the same sponge mass in both models
+
+
+def test_mujoco_and_pinocchio_agree_with_the_rolling_pin(rng):
+    scene = SceneConfig(table=True, roller=RollerConfig())
+    panda = with_tool(PandaConfig(), scene)
+    sim, dynamics = PandaSim(panda, scene), PandaDynamics(panda)
+    assert sim.model.nv == 7  # the pin is welded: no tool joint
+    worst_pos, worst_M = 0.0, 0.0
+    for q in random_configurations(dynamics, rng, 50):
+        sim.reset(q)
+        dynamics.update(q, np.zeros(7))
+        worst_pos = max(worst_pos, np.abs(sim.tool_position() - dynamics.x).max())
+        worst_M = max(worst_M, np.abs(sim.mass_matrix() - dynamics.M).max())
+    assert worst_pos < 1e-9  # the tool point on the pin's axis in both
+    assert worst_M < 1e-9  # the pin's mass and inertia in both
+    # and the pin's inertia is really there: M differs from the sponge's
+    sponge = PandaDynamics(PandaConfig())
+    sponge.update(q, np.zeros(7))
+    assert np.abs(sponge.M - dynamics.M).max() > 1e-3
 
 
 def test_task_inertia_is_symmetric_positive_definite(dynamics, rng):
