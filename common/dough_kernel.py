@@ -49,8 +49,8 @@ def _transport(h, i, lost, j_back, j_front, direction, gap, dy, h_min):
     The share φ = a/(a + g) goes to the bow just ahead of the contact (a the front contact
     length, g the gap under the pin: squeezing dough back under the pin through the gap needs
     a pressure growing like a/g, so as the gap closes all of it goes ahead); the rest extends
-    the sheet at its free end behind the pin, at the thickness of the sheet leaving the pin. A pin pressing
-    without moving along the stroke sends half to each side.
+    the sheet at its free end behind the pin, at the thickness of the sheet leaving the pin.
+    A pin pressing without moving along the stroke sends half to each side.
     """
     ny = h.shape[1]
     if direction == 0:
