@@ -134,7 +134,7 @@ class Dough:
         self.h = np.zeros((nx, ny))
         inside_x = np.abs(self.x - self.center[0]) <= 0.5 * cfg.size_m[0]
         inside_y = np.abs(self.y - self.center[1]) <= 0.5 * cfg.size_m[1]
-        self.h[np.ix_(inside_x, inside_y)] = cfg.thickness_m
+        self.h[np.ix_(inside_x, inside_y)] = cfg.thickness_m * self._rim(inside_y)
         if cfg.ripple_m > 0.0:
             self.h[np.ix_(inside_x, inside_y)] += self._ripple(inside_x.sum(), inside_y.sum())
         self.volume0 = self.volume()
@@ -151,6 +151,14 @@ class Dough:
         self.force = np.zeros(3)  # the last step's force on the pin
         self.point = np.zeros(3)
         self.flowed_m3 = 0.0  # volume moved by plastic flow so far
+
+    def _rim(self, inside_y: np.ndarray) -> np.ndarray:
+        """The dough's thickness profile along the stroke, as a share of h₀: flat, with
+        rounded ends (a quarter ellipse as long as the dough is thick), as a real piece is."""
+        edge = 0.5 * self.cfg.size_m[1] - np.abs(self.y[inside_y] - self.center[1])
+        r = self.cfg.thickness_m
+        u = np.clip(edge / r, 0.0, 1.0)
+        return np.sqrt(1.0 - (1.0 - u) ** 2)
 
     def _ripple(self, nx: int, ny: int) -> np.ndarray:
         """A smooth thickness ripple (about 2 cm correlation along y), its peak ``ripple_m``."""
