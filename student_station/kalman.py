@@ -54,16 +54,26 @@ _P_RTOL = 1e-13
 
 def steady_state(cfg: ForceKalmanConfig) -> tuple[np.ndarray, np.ndarray]:
     """(P, K): the steady-state posterior covariance [p_ff, p_fḟ, p_ḟḟ] (3,) and gain [k_f, k_ḟ]
-    (2,) at the nominal dt, by iterating the Riccati recursion to its fixed point."""
-    p = np.array([cfg.r_n**2, 0.0, cfg.q_n2_s3 * cfg.dt_s])
-    gain = np.zeros(2)
-    r2 = cfg.r_n**2
-    for _ in range(100_000):
-        prev = p.copy()
-        kf_covariance(cfg.dt_s, cfg.q_n2_s3, r2, p, gain)
-        if np.all(np.abs(p - prev) <= 1e-16 * np.abs(p)):
-            return p, gain
-    raise ValueError(f"the Riccati recursion did not converge for {cfg}")  # pragma: no cover
+    (2,) at the nominal dt, from the filter's discrete algebraic Riccati equation solved by
+    structure-preserving doubling (quadratic convergence, whatever the filter's time
+    constant)."""
+    dt, q, r2 = cfg.dt_s, cfg.q_n2_s3, cfg.r_n**2
+    a = np.array([[1.0, 0.0], [dt, 1.0]])  # Fᵀ: the filter's DARE is the dual control one
+    g = np.array([[1.0 / r2, 0.0], [0.0, 0.0]])  # H R⁻¹ Hᵀ
+    h = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])  # Q
+    for _ in range(100):
+        w = np.linalg.inv(np.eye(2) + g @ h)
+        a, g, h_next = a @ w @ a, g + a @ w @ g @ a.T, h + a.T @ h @ w @ a
+        done = np.all(np.abs(h_next - h) <= 1e-15 * np.abs(h_next).max())
+        h = h_next
+        if done:
+            break
+    # h is the prior covariance P⁻; the gain and the posterior follow
+    gain = np.array([h[0, 0], h[0, 1]]) / (h[0, 0] + r2)
+    p = np.array(
+        [(1.0 - gain[0]) * h[0, 0], (1.0 - gain[0]) * h[0, 1], h[1, 1] - gain[1] * h[0, 1]]
+    )
+    return p, gain
 
 
 class ForceKalman:
@@ -77,8 +87,8 @@ class ForceKalman:
         self.rate = np.zeros(3)  # its rate ḟ (N/s)
         self.p = self.p_ss.copy()  # posterior covariance [p_ff, p_fḟ, p_ḟḟ] shared by the axes
         self._gain = np.zeros(2)  # the gain of the last time-varying step
-        self.steady = True  # on the steady-state gain (else time-varying)
-        self._started = True
+        self.steady = False  # on the steady-state gain (else time-varying)
+        self._started = False  # whether f holds an estimate (else the next z initialises it)
         self.reset()
 
     def reset(self, f0: np.ndarray | None = None) -> None:
@@ -88,7 +98,7 @@ class ForceKalman:
         self.rate[:] = 0.0
         if f0 is None:
             self.f[:] = 0.0
-            self._started = False
+            self.steady = self._started = False
         else:
             self.f[:] = f0
             self.p[:] = self.p_ss
@@ -109,10 +119,12 @@ class ForceKalman:
             return self.f
         nominal = abs(dt - self.cfg.dt_s) <= _DT_RTOL * self.cfg.dt_s
         if nominal and self.steady:
-            kf_steady(np.asarray(z, dtype=float), self.cfg.dt_s, self.gain_ss, self.f, self.rate)
+            kf_predict_correct(
+                np.asarray(z, dtype=float), self.cfg.dt_s, self.gain_ss, self.f, self.rate
+            )
             return self.f
         kf_covariance(dt, self.cfg.q_n2_s3, self._r2, self.p, self._gain)
-        kf_steady(np.asarray(z, dtype=float), dt, self._gain, self.f, self.rate)
+        kf_predict_correct(np.asarray(z, dtype=float), dt, self._gain, self.f, self.rate)
         self.steady = nominal and bool(
             np.all(np.abs(self.p - self.p_ss) <= _P_RTOL * np.abs(self.p_ss))
         )
@@ -122,7 +134,7 @@ class ForceKalman:
 
 
 @kernel("void(in1, f8, f8[::1], f8[::1], f8[::1])")
-def kf_steady(z, dt, gain, f, rate):
+def kf_predict_correct(z, dt, gain, f, rate):
     """Predict over dt with the constant-rate model, then correct with gain [k_f, k_ḟ]."""
     k_f, k_r = gain[0], gain[1]
     for i in range(3):

@@ -156,3 +156,20 @@ def test_a_non_positive_span_is_refused():
 def test_bad_config_values_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         ForceKalmanConfig(**{field: value})
+
+
+@pytest.mark.parametrize(
+    ("q", "r", "dt"), [(1e3, 0.4, 1e-3), (1e-2, 10.0, 1e-3), (1e-6, 100.0, 1e-5), (1e9, 1e-6, 0.1)]
+)
+def test_the_steady_state_is_the_fixed_point_of_the_riccati_step(q, r, dt):
+    """One exact predict/update from the steady state returns it and its gain (to 1e-12), for
+    fast and very slow filters alike."""
+    cfg = ForceKalmanConfig(q_n2_s3=q, r_n=r, dt_s=dt)
+    kf = ForceKalman(cfg)
+    p = kf.p_ss
+    ref = ExactKalman(cfg, np.zeros(2), np.array([[p[0], p[1]], [p[1], p[2]]]))
+    f = np.array([[1.0, dt], [0.0, 1.0]])
+    prior = f @ ref.p @ f.T + q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+    np.testing.assert_allclose(kf.gain_ss, prior[:, 0] / (prior[0, 0] + r**2), rtol=1e-12)
+    ref.step(0.0, dt)
+    np.testing.assert_allclose(ref.p[[0, 0, 1], [0, 1, 1]], p, rtol=1e-12)
