@@ -1,13 +1,14 @@
 """Learning a discrete DMP from a sampled demonstration: the forcing weights of P2 (7) by batch
-locally weighted regression, the scaling rule, and the strokes of a back-and-forth
-demonstration (P2 §IV learns one stroke from several).
+least squares, the scaling rule, and the strokes of a back-and-forth demonstration (P2 §IV
+learns one stroke from several).
 
 Velocity and acceleration come from a Savitzky–Golay differentiator (a local cubic fitted by
 least squares over a sliding window), not from P1's causal state-variable filter: the fit is
 offline and sees the whole demonstration, so a zero-phase estimate is available. The
 state-variable filter's group delay 2ζ/ω_c (57 ms at 25 rad/s, 2.4% of a 2.4 s stroke) would
 shift the targets against the phase, and its start-up transient would corrupt the first
-samples, where the stroke leaves its start.
+samples, where the stroke leaves its start: with its targets a fitted 12 cm min-jerk stroke
+misses its demonstration by 4.3% of the amplitude, with these by 0.012%.
 
 From a back-and-forth demonstration (t, P) with the stroke along column ``axis``:
 
@@ -95,9 +96,10 @@ def fit_forcing(
 
     The DMP to replay it: p₀ = P[0], p_g = P[-1], τ_s = t[-1] − t[0]. Targets from the inverse
     of (6), F = τ_s² p̈ − α_z(β_z(p_g − p) − τ_s ṗ); the weights by batch least squares of F
-    on the normalised basis of (7), Φ = ψ/Σψ · x · s_d (over all samples at once; Schaal's
-    per-basis LWR, w_i = Σψ_i ξ F / Σψ_i ξ², smooths F twice and reproduces a stroke 10-40×
-    less closely at N = 50, overlap 0.5).
+    on the normalised basis of (7), Φ = ψ/Σψ · x · s_d, over all samples at once. Schaal's
+    per-basis LWR, w_i = Σψ_i ξ F / Σψ_i ξ² (ξ = x s_d), smooths F a second time: at N = 50,
+    overlap 0.5 it reproduces a clean stroke 15-30× less closely (a force dip: 1.15% of its
+    depth, against 0.05%).
     """
     t, P, _ = _sampling(t, P)
     if len(scaled) != P.shape[1]:
