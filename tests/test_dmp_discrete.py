@@ -45,7 +45,7 @@ def stroke_t():
 # |p − p_g| once x < 0.01)
 SHAPES = {
     "min_jerk": (lambda u: -A / 2 + A * min_jerk(u), True, A, 1.22e-4, 1.09e-5),
-    # overshoots its goal by 12% at u ≈ 0.8, then comes back
+    # overshoots its goal by 19.5% of the stroke at u ≈ 0.77, then comes back
     "overshoot": (
         lambda u: -A / 2 + A * (min_jerk(u) + 15 * u**4 * (1 - u) ** 2),
         True,
