@@ -63,6 +63,9 @@ class DoughConfig:
     yield_pa: float = 1200.0  # σ_y
     modulus_pa: float = 19200.0  # E
     viscosity_pa_s: float = 50.0  # Bingham η
+    # τ_r of the viscoelastic column below yield, p = E (ε + τ_r ε̇): dough's loss tangent
+    # ωτ_r is 0.2-0.5 at the contact's 20-40 rad/s
+    retardation_s: float = 0.01
     hardening: float = 0.0  # m of σ_y(h) = σ_y (h₀/h)^m: thinner dough is harder to roll
     thickness_m: float = 0.020  # h₀
     size_m: tuple[float, float] = (0.20, 0.16)  # across the pin (x) × along the stroke (y)
@@ -76,6 +79,7 @@ class DoughConfig:
         _check("yield_pa", self.yield_pa, 1.0, 1e5, "Pa")
         _check("modulus_pa", self.modulus_pa, 1.05 * self.yield_pa, 1e7, "Pa (above yield_pa)")
         _check("viscosity_pa_s", self.viscosity_pa_s, 0.0, 1e5, "Pa s")
+        _check("retardation_s", self.retardation_s, 0.0, 1.0, "s")
         _check("hardening", self.hardening, 0.0, 2.0, "")
         _check("thickness_m", self.thickness_m, 0.002, 0.08, "m")
         shape = zip(self.size_m, self.cell_m, self.patch_m, strict=True)
@@ -146,6 +150,7 @@ class Dough:
         )  # fmt: skip
         self._geo[[K.HARDENING, K.H_REF]] = cfg.hardening, cfg.thickness_m
         self._geo[[K.FRICTION, K.V_EPS, K.H_MIN]] = cfg.friction, 0.005, 1e-5
+        self._geo[K.RETARDATION] = cfg.retardation_s
         self._out = np.zeros(K.OUT_SIZE)
         self._pos, self._vel = np.zeros(3), np.zeros(3)
         self.force = np.zeros(3)  # the last step's force on the pin

@@ -16,8 +16,8 @@ from common.jit import kernel
 
 # geo: the grid and the material, packed once by Dough (indices below)
 X0, Y0, DX, DY, Z_TABLE, RADIUS, LENGTH, MODULUS, YIELD, VISCOSITY, HARDENING, H_REF = range(12)
-FRICTION, V_EPS, H_MIN = 12, 13, 14
-GEO_SIZE = 15
+FRICTION, V_EPS, H_MIN, RETARDATION = 12, 13, 14, 15
+GEO_SIZE = 16
 # out: what the pin feels and how the dough behaves under it
 FX, FY, FZ, X_COP, SINKAGE, CONTACT, PHI, GAP, YIELDED, FLOWED = range(10)
 OUT_SIZE = 10
@@ -85,13 +85,13 @@ def dough_step(h, geo, pos, vel, dt, commit, out):
     is applied to ``h``. Per column: trial strain
     ε = (h − c)/h with c the gap between the pin and the table, overstress flow
     Δε_p = dt (E ε − σ_y)/(η + E dt) (backward Euler of η ε̇_p = E(ε − ε_p) − σ_y), pressure
-    p = E (ε − Δε_p).
+    p = E (ε − Δε_p), and below yield p = E (ε + τ_r ε̇) (viscoelastic, never pulling).
     """
     nx, ny = h.shape
     x0, y0, dx, dy, zt = geo[X0], geo[Y0], geo[DX], geo[DY], geo[Z_TABLE]
     radius, half_len, modulus = geo[RADIUS], 0.5 * geo[LENGTH], geo[MODULUS]
     sigma0, eta, m_hard = geo[YIELD], geo[VISCOSITY], geo[HARDENING]
-    h_ref, h_min = geo[H_REF], geo[H_MIN]
+    h_ref, h_min, tau_r = geo[H_REF], geo[H_MIN], geo[RETARDATION]
     xc, yc, zc = pos[0], pos[1], pos[2]
     for k in range(OUT_SIZE):
         out[k] = 0.0
@@ -136,6 +136,9 @@ def dough_step(h, geo, pos, vel, dt, commit, out):
             over = modulus * eps - sigma_y
             d_eps = dt * over / (eta + modulus * dt) if over > 0.0 else 0.0
             p = modulus * (eps - d_eps)
+            if d_eps == 0.0:  # viscoelastic (Kelvin-Voigt): E τ_r ε̇, ε̇ = −ċ/h
+                rate = vel[2] - vel[1] * (z_b - z_a) / dy
+                p = max(p - modulus * tau_r * rate / hj, 0.0)
             fz += p * area
             fy -= p * (xb - xa) * (z_b - z_a)  # normal to the surface: against the front arc
             mx += p * area * xm

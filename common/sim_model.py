@@ -183,6 +183,7 @@ def _add_roller(flange, panda: PandaConfig, scene: SceneConfig) -> None:
     geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
     geom.size = [r.radius_m, 0.5 * r.length_m, 0.0]
     geom.quat = [math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0]  # its z onto x
+    geom.gap = geom.margin  # detected 2 mm early, pushing only from contact on
     geom.rgba = [0.75, 0.55, 0.35, 1.0]
 
 

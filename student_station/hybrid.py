@@ -66,12 +66,14 @@ class HybridConfig:
     (1 + K_fp) ḟ + K_fi f = K_fi f_d, and Routh gives
     K_fi < D_f (1 + K_fp)/m whatever k_e (no position spring acts on a force axis). The 1 kHz
     loop on the raw force meets this bound to 2-5%. Through ``ForceKalman`` (q = 1e3: about a
-    second-order low-pass of 49 rad/s) the loop is tighter: the filter's lag at the contact
-    mode √(k_e/m) bounds K_fp by D_f (K_fp < 0.47 at D_f = 100 N s/m, 5 kg, 20 kN/m, so P1's
-    K_fp = 2 with D = 100 chatters), and K_fi falls to 0.4-0.9 of the Routh bound. The defaults
-    keep margins ≥ 1.8 on K_fp and ≥ 2.3 on K_fi for m = 5-8 kg (the Panda at the table) and
-    k_e = 2-100 kN/m (the linearised loop, ``tests/test_hybrid.py``); a larger D_f buys
-    margin but resists the tool's sinking into a yielding contact (D_f ż).
+    second-order low-pass of 49 rad/s) the filter's lag at the contact mode √(k_e/m) bounds
+    K_fp by D_f on an undamped contact, but the contacts the pin meets are damped: the dough is
+    viscoelastic (c = k τ_r, τ_r = 10 ms) and the table's contact is MuJoCo's 100 kN/m with
+    600 N s/m. On those the defaults stay stable with K_fp × 1.5 or K_fi × 1.5 for m = 5-8 kg
+    (the linearised loop, ``tests/test_hybrid.py``; a 5 N press on the table holds ±0.05 N).
+    D_f is kept low because it resists the tool's sinking into a yielding dough (D_f ż): at
+    400 N s/m the force lags by 1-2 N while the pin sinks into its rolling depth, and the
+    overshoot after it doubles the rolling resistance of the first stroke.
     """
 
     selection: SelectionConfig = field(default_factory=SelectionConfig)
@@ -79,9 +81,9 @@ class HybridConfig:
     k_n_m: tuple[float, float, float] = (2000.0, 2000.0, 2000.0)
     d_n_s_m: tuple[float, float, float] = (100.0, 100.0, 100.0)
     # D_f: damping of a force axis's velocity; it alone damps the contact mode (see above)
-    d_f_n_s_m: float = 400.0
+    d_f_n_s_m: float = 150.0
     k_fp: float = 0.5  # K_fp of P2 (16) (N/N)
-    k_fi: float = 15.0  # K_fi of P2 (16) (1/s)
+    k_fi: float = 20.0  # K_fi of P2 (16) (1/s)
     integral_limit_n: float = 20.0  # clamp of K_fi ∫Δf dt (anti-windup)
     feedforward: bool = True  # add f_d to u_fc (not in P2 (16); False gives P2's form)
 

@@ -23,14 +23,16 @@ DT = 0.001
 
 @dataclass(frozen=True)
 class Spring:
-    """A stiff contact below z = ``top_m``: the tool pushes it with k δ, δ the penetration."""
+    """A stiff contact below z = ``top_m``: the tool pushes it with k δ + c δ̇ (never pulling),
+    δ the penetration; damped like the dough (c = k τ_r, τ_r = 10 ms) unless told."""
 
     top_m: float = 0.0
     k_n_m: float = 20_000.0
+    c_n_s_m: float = 200.0
 
-    def push_n(self, depth_m: float) -> float:
-        """|f_z| (N) the tool applies at a penetration ``depth_m`` > 0."""
-        return self.k_n_m * depth_m
+    def push_n(self, depth_m: float, rate_m_s: float = 0.0) -> float:
+        """|f_z| (N) the tool applies at a penetration ``depth_m`` > 0 growing at ``rate_m_s``."""
+        return max(self.k_n_m * depth_m + self.c_n_s_m * rate_m_s, 0.0)
 
 
 @dataclass(frozen=True)
@@ -44,7 +46,7 @@ class Plateau:
     yield_n: float = 4.0
     k_res_n_m: float = 500.0
 
-    def push_n(self, depth_m: float) -> float:
+    def push_n(self, depth_m: float, rate_m_s: float = 0.0) -> float:
         return self.yield_n * -math.expm1(-self.k_n_m * depth_m / self.yield_n) + (
             self.k_res_n_m * depth_m
         )
@@ -85,7 +87,7 @@ class PointMass:
         f = np.zeros(3)
         depth = self.surface.top_m - self.x[2]
         if depth > 0.0:
-            f[2] = -self.surface.push_n(depth)
+            f[2] = -self.surface.push_n(depth, -self.xd[2])
         if self.stop is not None and self.x[0] > self.stop.x_m:
             f[0] = self.stop.k_n_m * (self.x[0] - self.stop.x_m)
         return f
@@ -132,15 +134,20 @@ def run_hybrid(
 
 
 def force_loop_radius(
-    mass_kg: float, k_env_n_m: float, cfg: HybridConfig, kf: ForceKalmanConfig | None
+    mass_kg: float,
+    k_env_n_m: float,
+    cfg: HybridConfig,
+    kf: ForceKalmanConfig | None,
+    c_env_n_s_m: float = 0.0,
 ) -> float:
     """Spectral radius of the linearised 1 kHz loop along a force axis: the mass on a contact
     spring k_env, its force through the steady-state Kalman filter (none if ``kf`` is None),
     the PI u = K_fp e + K_fi ∫e − D_f ż, e = −f (deviations from f_d), in the order of
-    :func:`run_hybrid`. Below 1 is stable. State [z, ż, f̂, ḟ̂, K_fi∫e]."""
+    :func:`run_hybrid`; the contact may be damped (f = k_env z + c_env ż). Below 1 is stable.
+    State [z, ż, f̂, ḟ̂, K_fi∫e]."""
     dt = DT
     e = np.eye(5)
-    f = k_env_n_m * e[0]  # the measured force, f = k_env z
+    f = k_env_n_m * e[0] + c_env_n_s_m * e[1]  # the measured force, f = k_env z + c_env ż
     if kf is None:
         f_hat, rate = f, np.zeros(5)
     else:

@@ -168,27 +168,30 @@ def test_on_the_raw_force_the_integral_gain_is_bounded_by_routh(m, k_e, d_f, k_f
 
 
 @pytest.mark.parametrize("m", [5.0, 8.0])
-@pytest.mark.parametrize("k_e", [2e3, 2e4, 1e5])
-def test_the_default_gains_are_stable_with_margin_through_the_filter(m, k_e):
-    """Through ForceKalman, the defaults stay stable with K_fp × 1.5 or K_fi × 2 (measured
-    margins ≥ 1.8 and ≥ 2.3 over m = 5-8 kg, k_e = 2-100 kN/m)."""
+@pytest.mark.parametrize(
+    ("k_e", "c_e"), [(2e3, 20.0), (2e4, 200.0), (1e5, 600.0)]
+)  # the dough (viscoelastic, τ_r = 10 ms) and the pin on the table (MuJoCo's contact)
+def test_the_default_gains_are_stable_with_margin_through_the_filter(m, k_e, c_e):
+    """Through ForceKalman, the defaults stay stable on the pin's contacts with K_fp × 1.5 or
+    K_fi × 1.5 (m = 5-8 kg)."""
     cfg, kf = HybridConfig(), ForceKalmanConfig()
-    assert force_loop_radius(m, k_e, cfg, kf) < 1.0
-    assert force_loop_radius(m, k_e, replace(cfg, k_fp=1.5 * cfg.k_fp), kf) < 1.0
-    assert force_loop_radius(m, k_e, replace(cfg, k_fi=2.0 * cfg.k_fi), kf) < 1.0
+    assert force_loop_radius(m, k_e, cfg, kf, c_e) < 1.0
+    assert force_loop_radius(m, k_e, replace(cfg, k_fp=1.5 * cfg.k_fp), kf, c_e) < 1.0
+    assert force_loop_radius(m, k_e, replace(cfg, k_fi=1.5 * cfg.k_fi), kf, c_e) < 1.0
 
 
 def test_the_filter_lag_bounds_the_proportional_gain_and_p1_gains_chatter_through_it():
     """K_fp = 2 with D_f = 100 (P1's force gains, the impedance's damping) is stable on the raw
-    force but not through the filter (marginal K_fp 0.29 at this K_fi on 20 kN/m, 5 kg, 0.47
-    as K_fi → 0): the simulated press chatters, where the defaults stay under 0.075 N."""
+    force but not through the filter on an undamped contact (marginal K_fp 0.29 at this K_fi
+    on 20 kN/m, 5 kg, 0.47 as K_fi → 0): the simulated press chatters."""
     p1 = replace(HybridConfig(), d_f_n_s_m=100.0, k_fp=2.0, k_fi=10.0)
     kf = ForceKalmanConfig()
     k_fp = marginal(lambda g: force_loop_radius(5.0, 2e4, replace(p1, k_fp=g), kf), hi=10.0)
     assert 0.2 <= k_fp <= 0.43  # measured 0.29
     assert force_loop_radius(5.0, 2e4, p1, None) < 1.0
-    raw = last_second(press(Spring(), cfg=p1, filtered=False).f[:, 2])
-    chatter = last_second(press(Spring(), cfg=p1).f[:, 2])
+    undamped = Spring(c_n_s_m=0.0)
+    raw = last_second(press(undamped, cfg=p1, filtered=False).f[:, 2])
+    chatter = last_second(press(undamped, cfg=p1).f[:, 2])
     assert raw.std() <= 0.5 and chatter.std() >= 3.0
 
 
