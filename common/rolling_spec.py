@@ -40,7 +40,7 @@ class Criteria:
     stuck_fy: float = 6.0
     stuck_s: float = 0.1
     success_fy: float = 2.0
-    finished_thinning: float = 0.2  # share of the rolled zone's mean thickness
+    finished_thinning: float = 0.15  # share of the rolled zone's mean thickness
 
 
 @dataclass(frozen=True)

@@ -165,11 +165,16 @@ def scenario_namer(scenario: Scenario):
     return name_at
 
 
-def default_scenario_path() -> Path:
-    """The packaged ``teleteach/scenarios/paper.toml`` if installed, else the repository's."""
+def bundled_scenario(name: str) -> Path:
+    """The packaged ``teleteach/scenarios/<name>`` if installed, else the repository's."""
     root = Path(__file__).resolve().parent.parent
-    packaged = root / "teleteach" / "scenarios" / "paper.toml"
-    return packaged if packaged.is_file() else root / "scenarios" / "paper.toml"
+    packaged = root / "teleteach" / "scenarios" / name
+    return packaged if packaged.is_file() else root / "scenarios" / name
+
+
+def default_scenario_path() -> Path:
+    """The paper's scenario, ``paper.toml``."""
+    return bundled_scenario("paper.toml")
 
 
 def load_scenario(path: str | Path) -> Scenario:

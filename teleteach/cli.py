@@ -34,6 +34,7 @@ from teleteach.cli_options import (
     TdpaOpt,
     WaitOpt,
 )
+from teleteach.cli_rolling import roll_eval
 
 app = typer.Typer(
     help="Tele-teaching of periodic tactile skills between two simulated Franka Pandas.",
@@ -367,6 +368,9 @@ def bench(
     from teleteach.demo import print_bench
 
     print_bench(result, Console())
+
+
+app.command("roll-eval")(roll_eval)
 
 
 def main() -> None:  # pragma: no cover - console entry point
