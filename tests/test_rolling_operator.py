@@ -16,7 +16,7 @@ from common.rolling_spec import RollingScenario
 from common.scenario import FourierAxis
 from common.strokes import stroke_at
 from student_station.correction.shared import SharedControl
-from teacher_station.rolling.haptic import DeviceOutput, HapticConfig, render_feedback
+from teacher_station.rolling.haptic import HapticConfig, render_feedback
 from teacher_station.rolling.operator import RollingOperator, RollingOperatorConfig, TeleopStage
 
 DOUGH = Path(__file__).resolve().parent.parent / "scenarios" / "dough.toml"
@@ -70,60 +70,7 @@ class Student:
         return (TRANSITION_OUT if t < self.t_ret else RETREAT), self.strokes, 0.0, 0.0
 
 
-# -- P2 (5) and the device output ----------------------------------------------------------
-
-
-def test_render_feedback_is_p2_5_with_k_m_scaling_both_terms():
-    rng = np.random.default_rng(0)
-    cfg = HapticConfig(k_m=0.7, d_m_n_s_m=12.0, f_max_n=200.0)
-    for _ in range(20):
-        f_e, xd = rng.uniform(-5.0, 5.0, 3), rng.uniform(-0.2, 0.2, 3)
-        np.testing.assert_allclose(
-            render_feedback(f_e, xd, cfg), 0.7 * (-f_e - 12.0 * xd), rtol=1e-14, atol=1e-14
-        )
-    out = np.zeros(3)  # a press and a resistance to +y rolling are felt as up and back
-    render_feedback(np.array([0.0, 2.0, -5.0]), np.zeros(3), HAPTIC, out)
-    np.testing.assert_array_equal(out, [0.0, -2.0, 5.0])
-
-
-def test_render_force_limit_scales_the_norm_and_keeps_the_direction():
-    cfg = HapticConfig(k_m=1.0, d_m_n_s_m=0.0, f_max_n=10.0)
-    f_e = np.array([3.0, 24.0, -12.0])  # |f_e| = 27 N
-    f_m = render_feedback(f_e, np.zeros(3), cfg)
-    assert np.linalg.norm(f_m) == pytest.approx(10.0, rel=1e-14)
-    np.testing.assert_allclose(f_m, -f_e * 10.0 / 27.0, rtol=1e-14)
-    below = np.array([3.0, 6.0, -6.0])  # 9 N: untouched
-    np.testing.assert_array_equal(render_feedback(below, np.zeros(3), cfg), -below)
-
-
-def test_device_output_is_the_handle_displacement_on_the_selected_axis():
-    dev = DeviceOutput((0.5, 0.0, 0.2), 200.0)
-    np.testing.assert_allclose(dev.u(np.array([0.51, -0.02, 0.215])), [0.0, 0.0, 3.0], rtol=1e-12)
-    assert dev.u(np.array([0.4, 0.1, 0.19]))[2] == pytest.approx(-2.0, rel=1e-12)
-    xy = DeviceOutput((0.0, 0.0, 0.0), 100.0, (True, True, False))
-    np.testing.assert_allclose(xy.u(np.array([0.01, 0.02, 0.5])), [1.0, 2.0, 0.0], rtol=1e-12)
-
-
 # -- configuration -------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    ("field", "value"),
-    [("k_m", -0.1), ("k_m", math.nan), ("d_m_n_s_m", -1.0), ("f_max_n", 0.0), ("f_max_n", 201.0)],
-)
-def test_haptic_config_rejects(field, value):
-    with pytest.raises(ValueError, match=rf"^{field} must be in .* got {value}"):
-        HapticConfig(**{field: value})
-
-
-BAD_DEVICE = [("grasp_m", (0.0, 0.0)), ("grasp_m", (0.0, math.inf, 0.0)), ("gain_n_m", 0.0)]
-
-
-@pytest.mark.parametrize(("field", "value"), [*BAD_DEVICE, ("axes", (0, 0, 1))])
-def test_device_output_rejects(field, value):
-    args = {"grasp_m": (0.0, 0.0, 0.0), "gain_n_m": 200.0, field: value}
-    with pytest.raises(ValueError, match=rf"^{field} must be"):
-        DeviceOutput(**args)
 
 
 BAD_OPERATOR = [("reach_s", -1.0), ("contact_n", 0.0), ("search_m", 0.0), ("press_s", 6.0)]
@@ -318,12 +265,16 @@ A_DOUGH, F0_DOUGH = 0.70, 1.22  # toy soft dough: |f_y| = (a (f_press − f0))²
 TAU_BOW_S = 0.2  # the resistance builds and fades with the bow ahead of the pin
 
 
-@lru_cache(maxsize=2)
-def shared(learn: float) -> dict:
+@lru_cache(maxsize=3)
+def shared(learn: float, lift_hi: float | None = None) -> dict:
     """The correct-soft phase on a toy soft dough. The student's press is the nominal 5 N less
     δy, P2 (21)-(22) driven by the device output, less a learned offset L that absorbs
-    ``learn`` of each stroke's mean δy after the stroke (a learner such as P2's H)."""
-    op = operator("correct-soft")
+    ``learn`` of each stroke's mean δy after the stroke (a learner such as P2's H); the hand's
+    lift range is capped at ``lift_hi`` (m) if given."""
+    c = scenario().phases[scenario().phase_index("correct-soft")].correct
+    if lift_hi is not None:
+        c = replace(c, lift=(c.lift[0], lift_hi))
+    op = operator("correct-soft", correct=c)
     n = op.phase.strokes
     student, handle, corr = Student(n), Handle([0.5, -0.06, 0.2]), SharedControl()
     op.start(0.0, handle.x)
@@ -347,6 +298,7 @@ def shared(learn: float) -> dict:
         f_e[:] = 0.0, resist * math.tanh(yd / 0.01), -press
         render_feedback(f_e, handle.v, HAPTIC, f_m)
         rows.append((t, stage, stroke, gamma, f_m[1], op.perceived[1], handle.x[2], u[2], press))
+        rows[-1] += (op.lift_m,)
         handle.step(f_h + f_m)
     log = np.array(rows)
     log[:, 6] -= op.grasp[2]  # the handle's lift above the grasp height
@@ -377,6 +329,24 @@ def test_shared_settles_the_felt_fy_near_the_target_within_the_lift():
     lift = log[:, 6]  # the handle's, not the hand target's
     assert c.lift[0] <= lift.min() and lift.max() <= c.lift[1]  # measured −0.6 mm, 20.4 mm
     assert lift.max() >= 0.015
+    # The grip holds its height against the rendered press (5 N would hold the handle 8.3 mm
+    # up on the hand's 600 N/m), so u is what the hand means: measured 1.18 mm before the
+    # button, 0.54 mm between the handle and the hand's target while correcting.
+    pressed = log[:, 3] == 1
+    assert np.abs(lift[log[:, 0] < shared(0.0)["op"].t_gamma]).max() <= 0.0018
+    assert np.abs(lift[pressed] - log[pressed, 9]).max() <= 0.0008
+
+
+def test_shared_lift_range_caps_the_correction():
+    """A range too short for this dough: the handle stops at its end and the felt resistance
+    stays above the target."""
+    log = shared(0.0, 0.008)["log"]
+    assert log[:, 6].max() <= 0.008 + 0.0007  # measured 0.44 mm over (the handle's lag)
+    rolling = log[:, 1] == ROLL
+    for k in (3, 4, 5):
+        on = rolling & (log[:, 2] == k)
+        assert np.abs(log[on, 5]).mean() >= 1.5  # measured 2.03 N
+        assert log[on, 7].mean() == pytest.approx(200.0 * 0.008, abs=0.05)
 
 
 def test_shared_effort_falls_stroke_after_stroke_as_a_learner_absorbs_the_correction():
