@@ -1,5 +1,5 @@
-"""The teacher side of P2's dough rolling: the rendering P2 (5), the device output, and the
-scripted operator on a point-mass handle against synthetic students, one test per phase kind."""
+"""The scripted operator of P2's dough rolling on a point-mass handle, against synthetic
+students rendered through P2 (5): each phase kind, its perception and its configuration."""
 
 from __future__ import annotations
 
