@@ -62,7 +62,7 @@ class DoughConfig:
 
     yield_pa: float = 1200.0  # σ_y
     modulus_pa: float = 19200.0  # E
-    viscosity_pa_s: float = 50.0  # Bingham η
+    viscosity_pa_s: float = 100.0  # Bingham η
     # τ_r of the viscoelastic column below yield, p = E (ε + τ_r ε̇): dough's loss tangent
     # ωτ_r is 0.2-0.5 at the contact's 20-40 rad/s
     retardation_s: float = 0.01

@@ -17,9 +17,18 @@ import numpy as np
 
 from common.codec import FixedLayout, pack, student_values, teacher_values, unpack
 from common.errors import MessageError
+from common.rolling_messages import (
+    ROLLING_CLASS,
+    ROLLING_LAYOUT,
+    RollingStudentState,
+    RollingTeacherState,
+    build,
+    flatten,
+    rolling_bounds,
+)
 
 SCHEMA_VERSION = 2  # 2: the teacher's e_in_f (TDPA force channel)
-KINDS = ("teacher", "student")
+KINDS = ("teacher", "student", "rolling_teacher", "rolling_student")
 
 #: Rejections of the content of one message (results.json ``network.rejected``).
 CONTENT_REJECTIONS = (
@@ -133,6 +142,7 @@ class MessageLimits:
             "e_in": e,
             "e_out": e,
             "e_in_f": e,
+            **rolling_bounds(p, v, f),
         }
         object.__setattr__(self, "_bounds", bounds)
         # the same per value slot of each kind's fixed layout, after seq (no bound: finite)
@@ -146,7 +156,7 @@ class MessageLimits:
         object.__setattr__(self, "_slot_bounds", slot_bounds)
 
 
-Message = TeacherState | StudentState
+Message = TeacherState | StudentState | RollingTeacherState | RollingStudentState
 
 # Field layout per kind, in dataclass order: name -> "seq" | "scalar" | "vector".
 _LAYOUT = {
@@ -173,8 +183,10 @@ _LAYOUT = {
         "e_in": "scalar",
         "e_out": "scalar",
     },
+    **ROLLING_LAYOUT,
 }
-_CLASS = {"teacher": TeacherState, "student": StudentState}
+_CLASS = {"teacher": TeacherState, "student": StudentState, **ROLLING_CLASS}
+_ROLLING_KIND = {RollingTeacherState: "rolling_teacher", RollingStudentState: "rolling_student"}
 _KEYS = {kind: frozenset(layout) | {"v", "k"} for kind, layout in _LAYOUT.items()}
 _FIXED = {kind: FixedLayout(kind, SCHEMA_VERSION, layout) for kind, layout in _LAYOUT.items()}
 
@@ -193,8 +205,12 @@ def encode(msg: Message) -> bytes:
             msg.t, msg.x, msg.xd, msg.f_ext, msg.eta, msg.x_ref, msg.f_ref, msg.omega, msg.e_in,
             msg.e_out, values,
         )  # fmt: skip
+    elif type(msg) in _ROLLING_KIND:
+        kind = _ROLLING_KIND[type(msg)]
+        fixed = _FIXED[kind]
+        values = flatten(msg, _LAYOUT[kind])
     else:
-        raise TypeError(f"encode expects a TeacherState or StudentState, got {type(msg).__name__}")
+        raise TypeError(f"encode expects a station message, got {type(msg).__name__}")
     seq = int(msg.seq)
     if not 0 <= seq < _SEQ_END:
         raise ValueError(f"seq must be in [0, 2**63), got {seq}")
@@ -205,6 +221,8 @@ def encode(msg: Message) -> bytes:
 
 def _from_values(expect: str, seq: int, v: np.ndarray) -> Message:
     """The message of a fixed-layout payload's values (field order after seq)."""
+    if expect in ROLLING_LAYOUT:
+        return build(expect, seq, v)
     s = v.tolist()
     v.flags.writeable = False  # a decoded message is shared (Receiver.last)
     if expect == "teacher":  # t, x, xd, f_h, e_in, e_out, e_in_f

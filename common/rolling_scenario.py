@@ -366,12 +366,13 @@ class _RollingParser(_Parser):
             return None
         t, path = t["correct"], f"{path}.correct"
         keys = (*_CORRECT, "lift")
-        self.keys(t, path, keys, required=keys)
+        self.keys(t, path, (*keys, "relax"), required=keys)
         lift = self.interval(t["lift"], f"{path}.lift", LIFT_MAX_M, "m")
         if not lift[0] < 0.0 < lift[1]:
             self.fail(f"{path}.lift", "must be [lo, hi] m with lo < 0 < hi", t["lift"])
-        rest = {k: v for k, v in t.items() if k != "lift"}
-        c = CorrectSpec(lift=lift, **self.table(rest, path, _CORRECT))
+        rest = {k: v for k, v in t.items() if k not in ("lift", "relax")}
+        relax = self.ranged(t.get("relax", 1.0), f"{path}.relax", (0.0, True, 1.0, ""))
+        c = CorrectSpec(lift=lift, relax=relax, **self.table(rest, path, _CORRECT))
         self.below(f"{path}.fy_target", c.fy_target, "start_fy", c.start_fy, "N")
         return c
 

@@ -64,6 +64,9 @@ class CorrectSpec:
     max_rate: float  # m/s
     lift: tuple[float, float]  # m, the hand's range around its grasp height, lo < 0 < hi
     device_gain: float  # N/m: handle displacement to the device output u_z
+    # the share of that rate at which the hand presses again while it feels less than its
+    # target: a person lifts at once when the pin drags and leans in again slowly
+    relax: float = 1.0
 
 
 @dataclass(frozen=True)

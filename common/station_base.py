@@ -51,13 +51,15 @@ class PeerLink:
         clock: Callable[[], float],
         impairment: Impairment | None = None,
         predicts: bool = False,
+        protocol: str = "",
     ) -> None:
         self.role = role
         self.impairment = impairment  # netem on the incoming direction, on this station's clock
         self.transport = transport
         self.cfg = link
         self.clock = clock
-        self.receiver = Receiver(peer_of(role), limits)
+        # the peer's message kind: "student"/"teacher", "rolling_…" for the rolling stations
+        self.receiver = Receiver(protocol + peer_of(role), limits)
         self.monitor = PeerMonitor(1e-3 * link.peer_timeout_ms)
         self.last: Message | None = None
         self.previous: Message | None = None

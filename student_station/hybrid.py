@@ -84,7 +84,9 @@ class HybridConfig:
     d_f_n_s_m: float = 150.0
     k_fp: float = 0.5  # K_fp of P2 (16) (N/N)
     k_fi: float = 20.0  # K_fi of P2 (16) (1/s)
-    integral_limit_n: float = 20.0  # clamp of K_fi ∫Δf dt (anti-windup)
+    # clamp of K_fi ∫Δf dt (anti-windup): with f_d fed forward the integral only carries model
+    # errors (a few N); a larger one, wound up while the reference moves, lifts the tool off
+    integral_limit_n: float = 5.0
     feedforward: bool = True  # add f_d to u_fc (not in P2 (16); False gives P2's form)
 
     def __post_init__(self) -> None:

@@ -12,7 +12,6 @@ from common.errors import TeleteachError
 from teleteach.cli_helpers import _fail
 
 
-
 def roll_eval(
     skill: Annotated[
         list[Path], typer.Option("--skill", help="Compliant skill file (repeat for more).")

@@ -41,7 +41,7 @@ THICK = Spec(1200.0, 5.0, thickness_m=0.025)  # the dough's top 5 mm higher, the
 CONTROL = RollingControlConfig()
 STUCK_FY_N, STUCK_S = CONTROL.stuck_fy_n, CONTROL.stuck_s  # P2 Fig. 8: 6 N, 50 ms
 SUCCESS_FY_N = 2.0  # P2 Fig. 10
-FINISHED = 0.2  # scenarios/dough.toml's finished_thinning
+FINISHED = 0.15  # scenarios/dough.toml's finished_thinning
 
 
 def fy_max(spec: Spec) -> float:

@@ -274,7 +274,7 @@ def shared(learn: float, lift_hi: float | None = None) -> dict:
     c = scenario().phases[scenario().phase_index("correct-soft")].correct
     if lift_hi is not None:
         c = replace(c, lift=(c.lift[0], lift_hi))
-    op = operator("correct-soft", correct=c)
+    op = operator("correct-soft", correct=c, strokes=6)  # six strokes on the toy dough
     n = op.phase.strokes
     student, handle, corr = Student(n), Handle([0.5, -0.06, 0.2]), SharedControl()
     op.start(0.0, handle.x)

@@ -52,8 +52,8 @@ def test_dough_loads_with_its_phases_and_doughs():
     assert sc.doughs["stiff"].modulus_pa == 40000.0
     assert sc.roller.offset_m == 0.11 and sc.roller.radius_m == 0.03
     assert sc.operator.reaction_s == 0.2 and sc.operator.perception_hz == 5.0
-    assert sc.criteria.stuck_fy == 6.0 and sc.criteria.finished_thinning == 0.2
-    assert sc.stroke.amplitude == 0.07 and sc.stroke.strokes == 4
+    assert sc.criteria.stuck_fy == 6.0 and sc.criteria.finished_thinning == 0.04
+    assert sc.stroke.amplitude == 0.06 and sc.stroke.strokes == 3
     assert sc.crc == zlib.crc32(DOUGH.read_bytes())
 
 
@@ -67,9 +67,9 @@ def test_dough_phases_hold_what_the_file_says():
     assert fail_soft.control is Control.AUTONOMOUS and fail_soft.fz is None
     assert fail_soft.skill == "demo" and fail_soft.skill_file is None
     assert fail_soft.expect == ExpectSpec(stuck=True, fy_max_gt=6.0, fz_mean=(-6.0, -4.0))
-    assert fail_soft.strokes == 4  # the [stroke] table's
+    assert fail_soft.strokes == 3  # the [stroke] table's
     correct = sc.phases[sc.phase_index("correct-soft")]
-    assert correct.control is Control.SHARED and correct.strokes == 6
+    assert correct.control is Control.SHARED and correct.strokes == 4
     assert correct.correct == CorrectSpec(0.8, 3.0, 0.005, 0.02, (-0.01, 0.03), 200.0)
     assert correct.expect.after_stroke == 2 and correct.expect.effort_ratio_lt == 0.3
     assert correct.save == "soft" and sc.phases[-1].skill == "soft"
@@ -153,7 +153,7 @@ def test_any_scenario_bad_kind_and_bad_files(tmp_path):
 
 def test_crc_tells_two_files_apart(tmp_path):
     other = tmp_path / "dough.toml"
-    other.write_text(DOUGH.read_text().replace("strokes = 6", "strokes = 7"))
+    other.write_text(DOUGH.read_text().replace("strokes = 4", "strokes = 5"))
     crc = load_rolling_scenario(other).crc
     assert crc == zlib.crc32(other.read_bytes()) and crc != load_rolling_scenario(DOUGH).crc
     assert 0 <= crc < 2**32
@@ -261,7 +261,7 @@ BAD = [
     (put("phase", 3, "expect", "fz_mean", [-4.0, -6.0]),
      "phase[3].expect.fz_mean: must be [lo, hi] with lo < hi (N), got [-4.0, -6.0]"),
     (put("phase", 5, "expect", "after_stroke", 6),
-     "phase[5].expect.after_stroke: must be an integer >= 0 and <= 5, got 6"),
+     "phase[5].expect.after_stroke: must be an integer >= 0 and <= 3, got 6"),
     (put("phase", 2, "expect", "success", "yes"),
      "phase[2].expect.success: must be true or false, got 'yes'"),
     (put("phase", 2, "expect", "effort_ratio_lt", 0.3),

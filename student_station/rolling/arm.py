@@ -59,6 +59,7 @@ class RollingArm:
         self.safety = Safety(cfg.safety, centre, *self.robot.dyn.joint_limits)
         self.dough: Dough | None = None
         self.f_raw = np.zeros(3)  # the sensed contact force of the last tick (N)
+        self.f_true = np.zeros(3)  # the same without the sensor's noise (for the metrics)
         self.u_task = np.zeros(3)  # the task force commanded (after the reflexes), N
         self._xdd = np.zeros(3)
         self.crossings: list[str] = []
@@ -80,7 +81,9 @@ class RollingArm:
         acceleration, force; read while rolling)."""
         robot, ctl = self.robot, self.control
         robot.sense()
-        self.f_raw[:] = robot.contact_force(self.noise.sample())
+        noise = self.noise.sample()
+        self.f_raw[:] = robot.contact_force(noise)
+        np.subtract(self.f_raw, noise, out=self.f_true)
         ctl.sense(self.f_raw, self.dt)
         u = ctl.step(t, self.dt, robot.x, robot.xd, x_d, xd_d, f_d).copy()
         moment = None

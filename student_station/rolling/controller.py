@@ -56,6 +56,11 @@ class RollingControlConfig:
     stuck_fy_n: float = 6.0  # P2 Fig. 8: beyond this the pin is stuck
     stuck_s: float = 0.05
     stuck_retreat_s: float = 1.0  # a stuck roll is given up after this much more
+    # the pressing force a roll may ask (N, magnitudes): a force-controlled pin asked to pull
+    # leaves the dough and flies up under its own force loop; one asked for more than the
+    # scenario's forces need is a reference gone wrong
+    press_min_n: float = 0.5
+    press_max_n: float = 20.0
 
     def __post_init__(self) -> None:
         for name, lo, hi in (
@@ -67,6 +72,8 @@ class RollingControlConfig:
             ("stuck_fy_n", 0.5, 100.0),
             ("stuck_s", 0.0, 5.0),
             ("stuck_retreat_s", 0.0, 30.0),
+            ("press_min_n", 0.0, 5.0),
+            ("press_max_n", 1.0, 100.0),
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and lo <= value <= hi):
@@ -89,7 +96,11 @@ class RollingController:
         self.stuck = False  # the pin was stuck in this phase
         self.t_stuck: float | None = None
         self._above_s = 0.0
+        # while the operator corrects (γ = 1 of P2 (11)) a stuck pin is theirs to free: the
+        # roll is not given up under their hand
+        self.operator_in_loop = False
         self._u_imp, self._u_hyb, self._u = np.zeros(3), np.zeros(3), np.zeros(3)
+        self.f_d = np.zeros(3)  # the force reference actually used (pressing clipped)
 
     def start(self, t: float, above: np.ndarray) -> None:
         """Begin a phase at time ``t``: hover at ``above`` (3,), over the first stroke's start."""
@@ -137,7 +148,9 @@ class RollingController:
         self.beta = b if self.stage == Stage.TRANSITION_IN else 1.0
         if self.stage == Stage.TRANSITION_OUT:
             self.beta = 1.0 - b
-        self._u_hyb[:] = self.hybrid.step(x, xd, x_d, xd_d, f_d, f, dt, integrate=self.beta)
+        self.f_d[:] = f_d
+        self.f_d[2] = min(max(f_d[2], -cfg.press_max_n), -cfg.press_min_n)  # the pin presses
+        self._u_hyb[:] = self.hybrid.step(x, xd, x_d, xd_d, self.f_d, f, dt, integrate=self.beta)
         if self.stage == Stage.TRANSITION_IN:  # the impedance keeps the approach's x-y
             self._u_imp[:2] = k * (x_d[:2] - x[:2]) + d * (xd_d[:2] - xd[:2])
         np.multiply(self._u_imp, 1.0 - self.beta, out=self._u)
@@ -172,5 +185,5 @@ class RollingController:
         self._above_s = self._above_s + dt if abs(f[1]) > cfg.stuck_fy_n else 0.0
         if not self.stuck and self._above_s >= cfg.stuck_s:
             self.stuck, self.t_stuck = True, t
-        if self.stuck and t - self.t_stuck >= cfg.stuck_retreat_s:
+        if self.stuck and t - self.t_stuck >= cfg.stuck_retreat_s and not self.operator_in_loop:
             self.end_roll(t)

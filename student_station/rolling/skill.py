@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from student_station.correction import LWPR1D, HumanCoupling
+from student_station.correction import LWPR1D, HumanCoupling, LWPRConfig
 from student_station.dmp import (
     DMPConfig,
     StrokeSequence,
@@ -27,6 +27,11 @@ from student_station.dmp import (
 )
 from student_station.rolling.reference import RollRef
 
+# A field of H's LWPR takes about 40 (weighted) samples a stroke at 250 Hz (τ_s 2.4 s, 50
+# fields): forgetting λ → 0.97 per update keeps about one stroke of the operator's corrections,
+# so each stroke's correction is absorbed by the next (P2's iterative update of H); LWPR's
+# usual 0.9995 would average forty strokes.
+CORRECTION_LWPR = LWPRConfig(lambda_init=0.99, lambda_final=0.995)
 SCALED = (False, True, False)  # x idle, y the stroke, f_z the force (held across the stroke)
 FZ = 2  # the force dimension
 
@@ -94,23 +99,40 @@ class SkillPlayer:
     coupling term H (P2 (10)) when the operator corrects (``gamma`` = 1) or H is baked, and
     the H-free nominal beside it (LWPR's target is the measured minus the nominal force)."""
 
-    def __init__(self, skill: CompliantSkill, strokes_n: int | None = None) -> None:
+    def __init__(
+        self, skill: CompliantSkill, strokes_n: int | None = None, lead_s: float = 0.3
+    ) -> None:
         self.skill = skill
         k = skill.strokes if strokes_n is None else strokes_n
         segs = strokes(skill.weights, SCALED, skill.tau_s, (skill.start, skill.end), k)
         self.seq = StrokeSequence(skill.dmp, segs, skill.start)
         self.nominal = StrokeSequence(skill.dmp, segs, skill.start)
-        model = LWPR1D.on_phase(n_fields=skill.dmp.n_basis)
+        model = LWPR1D.on_phase(CORRECTION_LWPR, n_fields=skill.dmp.n_basis)
         if skill.correction is not None:
             model = LWPR1D.from_state(skill.correction)
+        # H applies the correction learned up to the last stroke; LWPR learns this stroke's on
+        # a copy (P2's iterative learning: Δ_{k+1} = Δ_k + δy_k). Trained while it is applied,
+        # each field's target would hold its neighbours' fresh corrections and H would run
+        # away along the stroke.
         self.coupling = HumanCoupling(model)
+        self.learning = HumanCoupling(LWPR1D.from_state(model.state()))
+        if skill.h_baked:  # start on nominal + Δ̂(1): the DMP with H then plays nominal + Δ̂
+            start = skill.start.copy()
+            start[FZ] += self.coupling.delta(1.0)
+            self.seq.reset(start)
         self.gamma = 0
         self.k = k
+        # the operator corrects what they felt a reaction time ago: each correction is learned
+        # at the phase of ``lead_s`` before it (an iterative-learning phase lead), or, learned
+        # where it arrives, it lags the need by as much again on every pass
+        self._lead = max(int(round(lead_s / 0.001)), 0)
+        self._hist = np.full((self._lead + 1, 2), -1.0)  # (stroke, phase) of past ticks
+        self._head = 0
         self.t = 0.0
         self.x_phase = 1.0
         self.index = 0
         self._coupling = np.zeros(3)
-        self.p, self.pd, self.pdd = skill.start.copy(), np.zeros(3), np.zeros(3)
+        self.p, self.pd, self.pdd = self.seq.dmp.p.copy(), np.zeros(3), np.zeros(3)
         self.f_nominal = float(skill.start[FZ])
 
     @property
@@ -124,22 +146,30 @@ class SkillPlayer:
             self.seq.dmp.x, self.skill.tau_s, d.alpha_x, d.alpha_z, d.beta_z, self.gamma,
             self.skill.h_baked,
         )  # fmt: skip
+        index = self.index
         p, pd, pdd, self.index, self.x_phase = self.seq.step(dt, self._coupling)
+        if self.seq.index != index and self.gamma == 1:  # a stroke is done: apply its learning
+            self.coupling = HumanCoupling(LWPR1D.from_state(self.learning.model.state()))
         self.p[:], self.pd[:], self.pdd[:] = p, pd, pdd
         self.f_nominal = float(self.nominal.step(dt)[0][FZ])
         self.t += dt
+        self._head = (self._head + 1) % len(self._hist)
+        self._hist[self._head] = self.index, self.x_phase
 
     @property
     def done(self) -> bool:
         return self.seq.done
 
-    def train(self, f_measured_z: float) -> None:
-        """One LWPR sample of Δ = f_measured − f_nominal at the last step's phase (γ = 1)."""
-        self.coupling.train(self.x_phase, f_measured_z, self.f_nominal, self.gamma)
+    def train(self, f_corrected_z: float) -> None:
+        """One LWPR sample of Δ = f_corrected − f_nominal (γ = 1), at the phase ``lead_s`` ago
+        (the end of the last stroke, early in a stroke: every stroke plays the one DMP)."""
+        stroke, x = self._hist[(self._head + 1) % len(self._hist)]
+        if stroke >= 0:
+            self.learning.train(x, f_corrected_z, self.f_nominal, self.gamma)
 
     def corrected(self) -> CompliantSkill:
         """The skill with the correction learned so far baked in (a new library skill)."""
-        return replace(self.skill, correction=self.coupling.model.state(), h_baked=True)
+        return replace(self.skill, correction=self.learning.model.state(), h_baked=True)
 
 
 class SkillReference:

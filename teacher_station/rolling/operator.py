@@ -339,7 +339,9 @@ class RollingOperator:
         if self.gamma == 1 and (stroke >= self.phase.strokes or (self._rolled and not on_dough)):
             self.gamma, self.released = 0, True
         if self.gamma == 1:
-            rate = min(max(c.gain * (fy - c.fy_target), -c.max_rate), c.max_rate)
+            excess = fy - c.fy_target
+            rate = c.gain * excess * (1.0 if excess > 0.0 else c.relax)
+            rate = min(max(rate, -c.max_rate), c.max_rate)
         else:  # back to the grasp height once released
             rate = min(max(-self.lift_m / max(dt, 1e-9), -c.max_rate), c.max_rate)
         if (self.lift_m >= lo_hi[1] and rate > 0.0) or (self.lift_m <= lo_hi[0] and rate < 0.0):

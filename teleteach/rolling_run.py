@@ -1,0 +1,108 @@
+"""A rolling scenario run end to end: both stations, in process (lockstep) or over Zenoh.
+
+The run ends when the student has done every phase (or at ``max_s`` of simulated time). Its
+``results.json`` carries the ``rolling`` section: each phase's figures and verdict, the skill
+library, the Kalman filter's noise figures; and the run's safety and network counts.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from common.lockstep import run_lockstep
+from common.loop import LoopStats
+from common.rolling_spec import RollingScenario
+from common.transport import InprocBus
+from netem.profile import NetemProfile
+from student_station.rolling.config import RollingStudentConfig
+from student_station.rolling.station import RollingStudentStation
+from teacher_station.config import TeacherConfig
+from teacher_station.rolling.station import RollingTeacherStation
+from teleteach.runtime import incoming_impairment
+
+ROLL = 3
+
+
+def kalman_figures(student: RollingStudentStation) -> dict:
+    """The sensor's noise and what the filter leaves of it, over every ROLL stage: std of
+    (raw − true) and (filtered − true) along z, the true force being the sensed one without
+    the sensor's noise."""
+    a = student.trace.arrays()
+    roll = a["stage"] == ROLL
+    if not roll.any():
+        return {"noise_raw_n": None, "noise_filtered_n": None, "reduction": None}
+    true = a["f_true"][roll, 2]
+    raw = float(np.std(a["f_raw"][roll, 2] - true))
+    filtered = float(np.std(a["f_kf"][roll, 2] - true))
+    return {"noise_raw_n": raw, "noise_filtered_n": filtered, "reduction": raw / filtered}
+
+
+def rolling_results(
+    scn: RollingScenario, teacher: RollingTeacherStation, student: RollingStudentStation, **extra
+) -> dict:
+    phases = student.phases
+    passed = [p["expect"]["passed"] for p in phases]
+    return {
+        "scenario": scn.name,
+        **extra,
+        "rolling": {
+            "scenario": scn.name,
+            "phases": phases,
+            "passed": bool(passed) and all(passed) and len(phases) == len(scn.phases),
+            "library": sorted(student.saved.values()),
+            "kalman": kalman_figures(student),
+            "operator": teacher.operator_figures,
+        },
+        "safety": {"student": student.arm.safety.summary(), "teacher": teacher.safety.summary()},
+        "network": {"student": student.link.stats(), "teacher": teacher.link.stats()},
+        "refused": student.refused,
+    }
+
+
+def run_rolling_inproc(
+    scn: RollingScenario,
+    teacher_cfg: TeacherConfig,
+    student_cfg: RollingStudentConfig,
+    netem: NetemProfile | None = None,
+    net_seed: int = 0,
+    max_s: float = 400.0,
+) -> tuple[RollingTeacherStation, RollingStudentStation, dict]:
+    """Both rolling stations in lockstep over the in-memory bus until the scenario is done."""
+    bus = InprocBus()
+    teacher = RollingTeacherStation(
+        teacher_cfg, scn, bus.end("teacher"),
+        impairment=incoming_impairment(netem, "teacher", net_seed),
+    )  # fmt: skip
+    student = RollingStudentStation(
+        student_cfg, scn, bus.end("student"),
+        impairment=incoming_impairment(netem, "student", net_seed),
+    )  # fmt: skip
+    stats = [LoopStats(1.0 / teacher.dt), LoopStats(1.0 / student.dt)]
+    chunk = 1000
+    t0 = time.perf_counter()
+    while not (student.finished and teacher.finished) and student.sim_time() < max_s:
+        run_lockstep([teacher, student], bus.flush, chunk, stats)
+        student.check()
+    wall = time.perf_counter() - t0
+    return teacher, student, {"wall_s": wall, "sim_s": student.sim_time()}
+
+
+def write_rolling(out: Path, results: dict, teacher, student) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "results.json"
+    path.write_text(json.dumps(results, indent=2, default=_plain))
+    student.trace.save(out / "student_trace.npz")
+    teacher.trace.save(out / "teacher_trace.npz")
+    return path
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
