@@ -34,7 +34,13 @@ from teleteach.cli_options import (
     TdpaOpt,
     WaitOpt,
 )
-from teleteach.cli_rolling import roll_eval
+from teleteach.cli_rolling import (
+    roll_eval,
+    rolling_demo,
+    rolling_experiment,
+    rolling_scenario_or_none,
+    run_rolling_station,
+)
 
 app = typer.Typer(
     help="Tele-teaching of periodic tactile skills between two simulated Franka Pandas.",
@@ -69,6 +75,9 @@ def student(
     from student_station.station import StudentStation
 
     try:
+        rolling = rolling_scenario_or_none(scenario)
+        if rolling is not None:
+            return run_rolling_station("student", rolling, dict(locals()))
         cfg = load_config(StudentConfig, config, "student", [*(set_ or ()), *_tdpa_sets(tdpa)])
         impairment = _impairment(netem, "student", netem_seed)
         start = load_skill(skill)[0] if skill is not None else None
@@ -129,6 +138,9 @@ def teacher(
     from teacher_station.station import TeacherStation
 
     try:
+        rolling = rolling_scenario_or_none(scenario)
+        if rolling is not None:
+            return run_rolling_station("teacher", rolling, dict(locals()))
         cfg = load_config(TeacherConfig, config, "teacher", [*(set_ or ()), *_tdpa_sets(tdpa)])
         scn = load_scenario(scenario or default_scenario_path())
         impairment = _impairment(netem, "teacher", netem_seed)
@@ -180,6 +192,9 @@ def demo(
 
     try:
         scn_path = scenario or default_scenario_path()
+        rolling = rolling_scenario_or_none(scn_path)
+        if rolling is not None:
+            return rolling_demo(rolling, scn_path, dict(locals()))
         scn = load_scenario(scn_path)
         t_cfg = load_config(TeacherConfig, config, "teacher")
         from common.reach import check_reach
@@ -268,6 +283,9 @@ def experiment(
         if rerun not in ("off", "save"):
             raise ConfigError(f"--rerun for an experiment must be save or off, got {rerun!r}")
         scn_path = scenario or default_scenario_path()
+        rolling = rolling_scenario_or_none(scn_path)
+        if rolling is not None:
+            return rolling_experiment(rolling, scn_path, dict(locals()))
         scn = load_scenario(scn_path)
         s_cfg = load_config(StudentConfig, config, "student", set_student or ())
         t_cfg = load_config(TeacherConfig, config, "teacher", set_teacher or ())

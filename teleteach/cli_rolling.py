@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Annotated
 
@@ -54,3 +55,115 @@ def roll_eval(
             soft_wrap=True,
         )
     con.print(f"results: {path}")
+
+
+def rolling_scenario_or_none(path: Path | None):
+    """The rolling scenario at ``path``, or None if there is none or it is a periodic one."""
+    if path is None:
+        return None
+    from common.rolling_scenario import load_any_scenario
+    from common.rolling_spec import RollingScenario
+
+    scn = load_any_scenario(path)
+    return scn if isinstance(scn, RollingScenario) else None
+
+
+def run_rolling_station(role: str, scn, args: dict) -> None:
+    """``teleteach student|teacher`` on a rolling scenario: the rolling station of ``role`` in
+    real time over Zenoh until the scenario is done (``args``: the command's options)."""
+    from common.config import load_config
+    from student_station.rolling.config import RollingStudentConfig
+    from student_station.rolling.station import RollingStudentStation
+    from teacher_station.config import TeacherConfig
+    from teacher_station.rolling.station import RollingTeacherStation
+    from teleteach.cli_helpers import _impairment, _run_station
+
+    sets = list(args.get("set_") or ())
+    impairment = _impairment(args.get("netem"), role, args.get("netem_seed", 0))
+    if role == "student":
+        cfg = load_config(RollingStudentConfig, args["config"], "rolling_student", sets)
+        if args.get("skills") is not None:
+            cfg = dataclasses.replace(cfg, skills_dir=str(args["skills"]), learn_in_background=True)
+
+        def build(transport, dashboard):
+            return RollingStudentStation(cfg, scn, transport, impairment=impairment), 3600.0
+
+    else:
+        cfg = load_config(TeacherConfig, args["config"], "teacher", sets)
+
+        def build(transport, dashboard):
+            return RollingTeacherStation(cfg, scn, transport, impairment=impairment), 3600.0
+
+    _run_station(
+        role, build, args["session"], args["config"], args["connect"], args["listen"],
+        args["duration"], args["out"], args["wait_peer"], "off",
+    )  # fmt: skip
+
+
+def rolling_demo(scn, scn_path: Path, args: dict) -> None:
+    """``teleteach demo`` on a rolling scenario: two processes over Zenoh on loopback."""
+    import time
+    import uuid
+
+    from common.netutil import free_tcp_port, loopback_endpoint
+    from netem.profile import parse_profile
+    from teleteach.cli_helpers import console
+    from teleteach.rolling_demo import print_rolling, run_rolling_demo
+
+    session = args.get("session") or f"demo-{uuid.uuid4().hex[:8]}"
+    out = args.get("out") or Path("runs") / time.strftime(f"dough-%Y%m%d-%H%M%S-{session[-4:]}")
+    endpoint = args.get("listen") or loopback_endpoint(free_tcp_port())
+    profile = parse_profile(args["netem"]) if args.get("netem") else None
+    results = run_rolling_demo(
+        scn_path, scn, session, endpoint, out, args.get("config"), console, args.get("seed", 0),
+        profile,
+    )  # fmt: skip
+    print_rolling(results, Console())
+    Console().print(f"results: {out / 'results.json'}")
+
+
+def rolling_experiment(scn, scn_path: Path, args: dict) -> None:
+    """``teleteach experiment`` on a rolling scenario: in process per seed, or over Zenoh."""
+    from common.config import load_config
+    from netem.profile import parse_profile
+    from student_station.rolling.config import RollingStudentConfig
+    from teacher_station.config import TeacherConfig
+    from teleteach.cli_helpers import console
+    from teleteach.rolling_demo import print_rolling, run_rolling_demo, run_rolling_experiment
+
+    out = Path(args["out"])
+    netems = list(args.get("netem") or ())
+    profile = parse_profile(netems[0]) if netems else None
+    if args["transport"] == "zenoh":
+        from common.netutil import free_tcp_port, loopback_endpoint
+
+        all_results = []
+        for k in range(args["seeds"]):
+            endpoint = loopback_endpoint(free_tcp_port())
+            all_results.append(
+                run_rolling_demo(
+                    scn_path,
+                    scn,
+                    f"exp-{k}",
+                    endpoint,
+                    out / f"zenoh-seed{k}",
+                    args.get("config"),
+                    console,
+                    k,
+                    profile,
+                )  # fmt: skip
+            )
+    else:
+        s_cfg = load_config(
+            RollingStudentConfig,
+            args.get("config"),
+            "rolling_student",
+            args.get("set_student") or (),
+        )
+        t_cfg = load_config(
+            TeacherConfig, args.get("config"), "teacher", args.get("set_teacher") or ()
+        )
+        all_results = run_rolling_experiment(scn, out, args["seeds"], t_cfg, s_cfg, profile)
+    for results in all_results:
+        print_rolling(results, Console())
+    Console().print(f"results: {out}/<run>/results.json")

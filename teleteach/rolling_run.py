@@ -15,7 +15,7 @@ import numpy as np
 
 from common.lockstep import run_lockstep
 from common.loop import LoopStats
-from common.rolling_spec import RollingScenario
+from common.rolling_spec import Control, RollingScenario
 from common.transport import InprocBus
 from netem.profile import NetemProfile
 from student_station.rolling.config import RollingStudentConfig
@@ -27,25 +27,24 @@ from teleteach.runtime import incoming_impairment
 ROLL = 3
 
 
-def kalman_figures(student: RollingStudentStation) -> dict:
-    """The sensor's noise and what the filter leaves of it, over every ROLL stage: std of
-    (raw − true) and (filtered − true) along z, the true force being the sensed one without
-    the sensor's noise."""
-    a = student.trace.arrays()
-    roll = a["stage"] == ROLL
+def kalman_figures(trace: dict) -> dict:
+    """The sensor's noise and what the filter leaves of it, over the ROLL stages of the
+    autonomous phases (a steady force reference): std of (raw − true) and (filtered − true)
+    along z, the true force being the sensed one without the sensor's noise."""
+    roll = (trace["stage"] == ROLL) & np.isin(trace["phase"], trace.get("autonomous", ()))
     if not roll.any():
         return {"noise_raw_n": None, "noise_filtered_n": None, "reduction": None}
-    true = a["f_true"][roll, 2]
-    raw = float(np.std(a["f_raw"][roll, 2] - true))
-    filtered = float(np.std(a["f_kf"][roll, 2] - true))
+    true = trace["f_true"][roll, 2]
+    raw = float(np.std(trace["f_raw"][roll, 2] - true))
+    filtered = float(np.std(trace["f_kf"][roll, 2] - true))
     return {"noise_raw_n": raw, "noise_filtered_n": filtered, "reduction": raw / filtered}
 
 
-def rolling_results(
-    scn: RollingScenario, teacher: RollingTeacherStation, student: RollingStudentStation, **extra
-) -> dict:
-    phases = student.phases
+def rolling_results(scn: RollingScenario, teacher: dict, student: dict, trace: dict, **extra):
+    """results.json of a rolling run from the stations' reports and the student's trace."""
+    phases = student["phases"]
     passed = [p["expect"]["passed"] for p in phases]
+    auto = [i for i, p in enumerate(scn.phases) if p.control == Control.AUTONOMOUS]
     return {
         "scenario": scn.name,
         **extra,
@@ -53,13 +52,13 @@ def rolling_results(
             "scenario": scn.name,
             "phases": phases,
             "passed": bool(passed) and all(passed) and len(phases) == len(scn.phases),
-            "library": sorted(student.saved.values()),
-            "kalman": kalman_figures(student),
-            "operator": teacher.operator_figures,
+            "library": sorted(student["library"].values()),
+            "kalman": kalman_figures({**trace, "autonomous": auto}),
+            "operator": teacher["operator"],
         },
-        "safety": {"student": student.arm.safety.summary(), "teacher": teacher.safety.summary()},
-        "network": {"student": student.link.stats(), "teacher": teacher.link.stats()},
-        "refused": student.refused,
+        "safety": {"student": student["safety"], "teacher": teacher["safety"]},
+        "network": {"student": student["network"], "teacher": teacher["network"]},
+        "refused": student["refused"],
     }
 
 

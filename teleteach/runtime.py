@@ -101,6 +101,9 @@ def realtime_os(priority: int, low_latency: bool = False):
             os.sched_setscheduler(0, old_policy, old_param)
 
 
+FINISHED_LINGER_S = 1.0
+
+
 def run_realtime(
     station: Station, loop_cfg: LoopConfig, limits: RunLimits, stop: StopFlag | None = None
 ) -> dict:
@@ -126,6 +129,12 @@ def run_realtime(
                     " --session)"
                 )
             return False
+        if hasattr(station, "check"):
+            station.check()  # a station that refuses its peer stops with the reason
+        if getattr(station, "finished", False):  # a scenario that ends by itself (rolling)
+            # ... a second on, so the peer hears that it is done
+            state.setdefault("t_finished", loop.sim_time_s)
+            return loop.sim_time_s - state["t_finished"] >= FINISHED_LINGER_S
         return loop.sim_time_s - state["t_start"] >= limits.duration_s
 
     # The tick allocates only small, acyclic temporaries that reference counting frees: the cycle
