@@ -109,3 +109,23 @@ def test_no_reflex_fires_and_nothing_is_rejected(run):
         assert not crossed, (role, crossed)
     assert run["results"]["network"]["student"]["rejected"] == 0
     assert run["results"]["refused"] is None
+
+
+@pytest.mark.parametrize(
+    ("skill", "yield_pa", "verdict"),
+    [("soft", 360.0, "success"), ("soft", 400.0, "success"), ("demo", 400.0, "stuck"),
+     ("demo", 1080.0, "success"), ("demo", 1440.0, "success"), ("soft", 1200.0, "not finished")],
+)  # fmt: skip
+def test_each_skill_succeeds_on_doughs_it_never_saw_around_its_own(run, skill, yield_pa, verdict):
+    """The corrected skill on soft doughs ±10-20% around the one it was corrected on, the
+    demonstrated one around medium; each fails where the other succeeds (roll-eval's way)."""
+    from teleteach.rolling_eval import dough_with_yield
+
+    scn = run["scn"]
+    _, fig = play(
+        scn, run["student"].skills[skill], dough_with_yield(scn.doughs["medium"], yield_pa)
+    )
+    got = "stuck" if fig["stuck"] else "success" if fig["success"] else "not finished"
+    if not fig["stuck"] and fig["finished"] and not fig["success"]:
+        got = "f_y too high"
+    assert got == verdict, fig
