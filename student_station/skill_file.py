@@ -48,7 +48,7 @@ def save_skill(path: str | Path, skill: Skill, meta: dict | None = None) -> Path
     return path
 
 
-def _array(d: dict, key: str, shape: tuple, where: str) -> np.ndarray:
+def array_field(d: dict, key: str, shape: tuple, where: str) -> np.ndarray:
     try:
         value = np.array(d[key], dtype=float)
     except KeyError:
@@ -87,12 +87,12 @@ def skill_from_dict(d: dict, where: str = "skill") -> tuple[Skill, dict]:
     try:
         skill = Skill(
             omega=_number(d, "omega", where),
-            anchor=_array(d, "anchor", (3,), where),
-            w_motion=_array(d, "w_motion", (3, n), where),
-            w_force=_array(d, "w_force", (3, n), where),
+            anchor=array_field(d, "anchor", (3,), where),
+            w_motion=array_field(d, "w_motion", (3, n), where),
+            w_force=array_field(d, "w_force", (3, n), where),
             phase=_number(d, "phase", where),
-            x0=_array(d, "x0", (3,), where),
-            xd0=_array(d, "xd0", (3,), where),
+            x0=array_field(d, "x0", (3,), where),
+            xd0=array_field(d, "xd0", (3,), where),
             dmp=dmp,
         )
     except ValueError as exc:
@@ -101,15 +101,19 @@ def skill_from_dict(d: dict, where: str = "skill") -> tuple[Skill, dict]:
     return skill, meta if isinstance(meta, dict) else {}
 
 
-def load_skill(path: str | Path) -> tuple[Skill, dict]:
+def read_payload(path: str | Path):
+    """The msgpack object of a skill file (any schema), or a SkillFileError naming the file."""
     path = Path(path)
     try:
-        raw = msgpack.unpackb(path.read_bytes(), raw=False, strict_map_key=True)
+        return msgpack.unpackb(path.read_bytes(), raw=False, strict_map_key=True)
     except FileNotFoundError:
         raise SkillFileError(f"{path}: no such file") from None
     except Exception as exc:  # msgpack raises several unrelated types on garbage
         raise SkillFileError(f"{path}: not a msgpack skill file ({type(exc).__name__})") from None
-    return skill_from_dict(raw, str(path))
+
+
+def load_skill(path: str | Path) -> tuple[Skill, dict]:
+    return skill_from_dict(read_payload(path), str(path))
 
 
 class SkillLibrary:

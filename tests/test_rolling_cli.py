@@ -49,7 +49,7 @@ def test_a_skill_file_round_trips_bit_for_bit_and_bad_ones_name_the_field(tmp_pa
     assert meta == {"phase": "demo-force"}
     for field, value, message in (
         ("tau_s", -1.0, "field 'tau_s' must be in [0.05, 60] s"),
-        ("weights", [[1.0]], "field 'weights' must be finite numbers of shape (3, 50)"),
+        ("weights", [[1.0]], "field 'weights' must have shape (3, 50)"),
         ("v", 9, "field 'v': version 9"),
         ("h_baked", "yes", "field 'h_baked' must be true or false"),
         ("correction", {"version": 99}, "field 'correction'"),

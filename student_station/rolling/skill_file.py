@@ -10,12 +10,11 @@ import dataclasses
 from pathlib import Path
 
 import msgpack
-import numpy as np
 
 from student_station.correction import LWPR1D
 from student_station.dmp import DMPConfig
 from student_station.rolling.skill import CompliantSkill
-from student_station.skill_file import SkillFileError
+from student_station.skill_file import SkillFileError, array_field, read_payload
 
 SCHEMA = "teleteach.compliant_skill"
 VERSION = 1
@@ -44,20 +43,6 @@ def save_compliant(path: str | Path, skill: CompliantSkill, meta: dict | None = 
     return path
 
 
-def _array(d: dict, key: str, shape: tuple, where: str) -> np.ndarray:
-    try:
-        value = np.array(d[key], dtype=float)
-    except KeyError:
-        raise SkillFileError(f"{where}: missing field {key!r}") from None
-    except (TypeError, ValueError):
-        raise SkillFileError(f"{where}: field {key!r} is not an array of numbers") from None
-    if value.shape != shape or not np.all(np.isfinite(value)):
-        raise SkillFileError(
-            f"{where}: field {key!r} must be finite numbers of shape {shape}, got {value.shape}"
-        )
-    return value
-
-
 def compliant_from_dict(d: dict, where: str = "skill") -> tuple[CompliantSkill, dict]:
     if not isinstance(d, dict) or d.get("schema") != SCHEMA:
         raise SkillFileError(f"{where}: not a compliant skill file (schema {SCHEMA!r} expected)")
@@ -82,10 +67,10 @@ def compliant_from_dict(d: dict, where: str = "skill") -> tuple[CompliantSkill, 
     if not isinstance(d.get("h_baked"), bool):
         raise SkillFileError(f"{where}: field 'h_baked' must be true or false")
     skill = CompliantSkill(
-        weights=_array(d, "weights", (3, dmp.n_basis), where),
+        weights=array_field(d, "weights", (3, dmp.n_basis), where),
         tau_s=float(tau),
-        start=_array(d, "start", (3,), where),
-        end=_array(d, "end", (3,), where),
+        start=array_field(d, "start", (3,), where),
+        end=array_field(d, "end", (3,), where),
         strokes=k,
         dmp=dmp,
         correction=correction,
@@ -98,11 +83,4 @@ def compliant_from_dict(d: dict, where: str = "skill") -> tuple[CompliantSkill, 
 
 
 def load_compliant(path: str | Path) -> tuple[CompliantSkill, dict]:
-    path = Path(path)
-    try:
-        raw = msgpack.unpackb(path.read_bytes(), raw=False, strict_map_key=True)
-    except FileNotFoundError:
-        raise SkillFileError(f"{path}: no such file") from None
-    except Exception as exc:  # msgpack raises several unrelated types on garbage
-        raise SkillFileError(f"{path}: not a msgpack skill file ({type(exc).__name__})") from None
-    return compliant_from_dict(raw, str(path))
+    return compliant_from_dict(read_payload(path), str(path))
