@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -224,15 +225,29 @@ def sweep_throughput(scenario: Scenario, scenario_path, seconds: float) -> dict:
     }
 
 
-def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=None) -> dict:
-    """Every benchmark, in one process run. ``quick`` shortens each (for tests)."""
+def bench_steps(
+    scenario: Scenario, scenario_path, quick: bool = False
+) -> list[tuple[str, Callable]]:
+    """The benchmarks ``run_bench`` runs, in order: (name, what runs it). ``quick`` shortens
+    each (for tests); the quick rolling scenario is its first 2 s."""
     from teleteach.bench_learner import learner_quality, learner_tick_us
+    from teleteach.bench_rolling import (
+        dough_us,
+        kalman_us,
+        lwpr_update_us,
+        rolling_scenario,
+        rolling_student_tick_us,
+    )
 
-    steps = [
+    return [
         ("floor_us", lambda: floor_us(1000 if quick else 5000)),
         ("learner_tick_us", lambda: learner_tick_us(1.0 if quick else 10.0)),
         ("learner_quality", lambda: learner_quality(periods=4 if quick else 10)),
         ("stations", lambda: stations_inproc(scenario, 1.0 if quick else 10.0)),
+        ("rolling_student_tick_us", lambda: rolling_student_tick_us(1 if quick else 3)),
+        ("dough_us", lambda: dough_us(1000 if quick else 5000)),
+        ("kalman_us", lambda: kalman_us(2000 if quick else 20_000)),
+        ("lwpr_update_us", lambda: lwpr_update_us(2000 if quick else 20_000)),
         ("rtt_us", lambda: rtt(200 if quick else 2000)),
         ("deadline_misses", lambda: deadline_misses(scenario_path, 2.0 if quick else 10.0)),
         ("loaded_demo", lambda: loaded_demo(scenario, scenario_path, 3.0 if quick else None)),
@@ -241,9 +256,16 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
         ("tdpa_us_per_message", lambda: tdpa_us_per_message(2000 if quick else 20_000)),
         ("sweep", lambda: sweep_throughput(scenario, scenario_path, 1.0 if quick else 30.0)),
+        ("rolling_scenario", lambda: rolling_scenario(2.0 if quick else None)),
     ]
+
+
+def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=None) -> dict:
+    """Every benchmark, in one process run. ``quick`` shortens each (for tests)."""
+    from teleteach.bench_rolling import rolling_ratios
+
     out: dict = {}
-    for name, fn in steps:
+    for name, fn in bench_steps(scenario, scenario_path, quick):
         if progress is not None:
             progress(name)
         value = fn()
@@ -257,13 +279,14 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
             out["netem_vs_decode"] = value
         else:
             out[name] = value
+    out.update(rolling_ratios(out))
     out["targets"] = targets(out)
     return out
 
 
 def targets(b: dict) -> dict:
     """The real-time budget, as ratios of figures of the same run (absolute µs only for the
-    learner): each ``{value, bound, met}``."""
+    learner, the dough and LWPR): each ``{value, bound, met}``."""
     floor, tick = b["floor_us"]["median"], b["station_tick_us"]
     checks = {
         "student_tick_over_floor": (tick["student"]["median"] / floor, "<=", 3.0),
@@ -275,6 +298,11 @@ def targets(b: dict) -> dict:
         "rtt_project_over_bare": (b["rtt_us"]["ratio"], "<=", 1.3),
         "paper_realtime_factor": (b["paper_scenario"]["realtime_factor"], ">=", 4.0),
         "dashboard_tick_ratio": (b["dashboard_tick_ratio"], "<=", 1.05),
+        # P2's rolling student (design A7, B3): its tick against the same run's floor and P1's
+        "rolling_tick_over_floor": (b["rolling_tick_over_floor"], "<=", 3.0),
+        "rolling_over_p1_student": (b["rolling_over_p1_student"], "<=", 1.3),
+        "dough_median_us": (b["dough_us"]["median"], "<=", 40.0),
+        "lwpr_update_mean_us": (b["lwpr_update_us"]["mean"], "<=", 15.0),
     }
     for role in ("teacher", "student"):
         checks[f"loaded_demo_on_time_{role}"] = (b["loaded_demo"]["on_time"][role], ">=", 0.97)

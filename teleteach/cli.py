@@ -351,12 +351,12 @@ def bench(
 
     from rich.progress import Progress
 
-    from teleteach.bench import run_bench
+    from teleteach.bench import bench_steps, run_bench
 
     scn_path = scenario or default_scenario_path()
     scn = load_scenario(scn_path)
     with Progress(console=console, transient=True) as progress:
-        task = progress.add_task("bench", total=11)
+        task = progress.add_task("bench", total=len(bench_steps(scn, scn_path, quick)))
 
         def step(name):
             progress.update(task, advance=1, description=name)

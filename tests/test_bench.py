@@ -48,3 +48,30 @@ def test_bench_reports_its_figures():
     q = b["learner_quality"]
     assert q["teleteach_rmse_mm"] > 0
     assert abs(q["teleteach_omega_rad_s"] / q["omega_rad_s"] - 1.0) < 0.02
+    _check_rolling(b)
+
+
+def _check_rolling(b: dict) -> None:
+    """P2's figures: per-call stats, the rolling tick's ratios, the shortened dough scenario."""
+    for key in ("dough_us", "kalman_us", "lwpr_update_us", "rolling_student_tick_us"):
+        st = b[key]
+        assert st["p99"] >= st["median"] > 0 and st["mean"] > 0, key
+    assert b["dough_us"]["calls"] == 1000
+    assert 4.0 < b["dough_us"]["fz_mean_n"] < 6.0  # the pin pressed 5 N into the dough
+    assert b["kalman_us"]["steady"]  # timed on the steady-state gain path
+    assert 1.0 <= b["lwpr_update_us"]["fields_per_update"] <= 50.0
+    tick = b["rolling_student_tick_us"]
+    assert 2160 <= tick["ticks"] <= 2400 and not tick["stuck"]  # one 2.4 s stroke of ROLL
+    assert tick["sim_s"] > 2.4 and tick["all_stages"]["median"] > 0
+    assert b["rolling_tick_over_floor"] == pytest.approx(tick["median"] / b["floor_us"]["median"])
+    assert b["rolling_over_p1_student"] == pytest.approx(
+        tick["median"] / b["station_tick_us"]["student"]["median"]
+    )
+    rs = b["rolling_scenario"]
+    assert rs["scenario"] == "dough" and rs["phases"] == 7
+    assert rs["sim_s"] == pytest.approx(2.0) and rs["wall_s"] > 0
+    assert rs["realtime_factor"] == pytest.approx(rs["sim_s"] / rs["wall_s"])
+    assert 0 <= rs["phases_passed"] <= rs["phases_done"] <= rs["phases"]
+    assert rs["student_sections_us"]["control"]["median"] > 0
+    for name in ("rolling_tick_over_floor", "rolling_over_p1_student", "dough_median_us"):
+        assert b["targets"][name]["value"] > 0 and isinstance(b["targets"][name]["met"], bool)
