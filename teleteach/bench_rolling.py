@@ -180,5 +180,6 @@ def rolling_scenario(max_s: float | None = None) -> dict:
         "phases": len(scn.phases),
         "phases_done": len(phases),
         "phases_passed": sum(bool(p["expect"]["passed"]) for p in phases),
+        "phases_failed": [p["name"] for p in phases if not p["expect"]["passed"]],
         "student_sections_us": sections,  # the sections the rolling station times
     }

@@ -72,6 +72,7 @@ def _check_rolling(b: dict) -> None:
     assert rs["sim_s"] == pytest.approx(2.0) and rs["wall_s"] > 0
     assert rs["realtime_factor"] == pytest.approx(rs["sim_s"] / rs["wall_s"])
     assert 0 <= rs["phases_passed"] <= rs["phases_done"] <= rs["phases"]
+    assert len(rs["phases_failed"]) == rs["phases_done"] - rs["phases_passed"]
     assert rs["student_sections_us"]["control"]["median"] > 0
     for name in ("rolling_tick_over_floor", "rolling_over_p1_student", "dough_median_us"):
         assert b["targets"][name]["value"] > 0 and isinstance(b["targets"][name]["met"], bool)
