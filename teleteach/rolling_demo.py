@@ -18,6 +18,7 @@ from netem.profile import NetemProfile
 from student_station.rolling.config import RollingStudentConfig
 from teacher_station.config import TeacherConfig
 from teleteach.demo import _start_station, _stop, _wait, compile_kernels, station_command
+from teleteach.plots_rolling import plot_rolling
 from teleteach.rolling_run import rolling_results, run_rolling_inproc, write_rolling
 
 # each station stops once the scenario is done; this only bounds a run that hangs
@@ -95,6 +96,7 @@ def run_rolling_experiment(
             transport="inproc", seed=k, **info,
         )  # fmt: skip
         write_rolling(out / f"seed{k}", results, teacher, student)
+        plot_rolling(out / f"seed{k}", out / f"seed{k}")
         all_results.append(results)
     return all_results
 
