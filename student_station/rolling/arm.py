@@ -55,6 +55,7 @@ class RollingArm:
         self.center = (float(center[0]), float(center[1]))
         self.noise = SensorNoise(cfg.force_noise_n, np.random.default_rng(cfg.seed))
         self.control = RollingController(cfg.control)
+        self.control.hold(self.robot.x)
         centre = (self.center[0], self.center[1], self.table_z + 0.05)
         self.safety = Safety(cfg.safety, centre, *self.robot.dyn.joint_limits)
         self.dough: Dough | None = None

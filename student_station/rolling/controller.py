@@ -49,6 +49,9 @@ class RollingControlConfig:
     kalman: ForceKalmanConfig = field(default_factory=ForceKalmanConfig)
     impedance: Gains = field(default_factory=lambda: Gains(2000.0, 100.0))  # off the dough
     hover_s: float = 0.5  # settling above the start before the approach
+    # the move to the hover point (minimum jerk, this its peak speed): the next phase's
+    # start may be a stroke away, and a stepped impedance target would throw the arm there
+    transfer_speed_m_s: float = 0.1
     approach_speed_m_s: float = 0.02  # the impedance target's descent
     contact_n: float = 1.0  # |f_z| (filtered) that ends the approach
     retreat_m: float = 0.04  # lift after the roll
@@ -65,6 +68,7 @@ class RollingControlConfig:
     def __post_init__(self) -> None:
         for name, lo, hi in (
             ("hover_s", 0.0, 10.0),
+            ("transfer_speed_m_s", 0.01, 0.5),
             ("approach_speed_m_s", 0.001, 0.2),
             ("contact_n", 0.1, 20.0),
             ("retreat_m", 0.005, 0.3),
@@ -90,7 +94,9 @@ class RollingController:
         self.transition = ControllerTransition(cfg.transition)
         self.stage = Stage.DONE
         self.beta = 0.0  # the transition's β (1: the hybrid controller has the command)
-        self.x_imp = np.zeros(3)  # the impedance's target off the dough
+        self.x_imp = np.zeros(3)  # the impedance's target off the dough (set by ``hold``)
+        self._from, self._to = np.zeros(3), np.zeros(3)  # the transfer to the hover point
+        self._transfer_s = 0.0
         self.t_stage = 0.0  # when the current stage began
         self.t_roll = math.nan  # when ROLL began
         self.stuck = False  # the pin was stuck in this phase
@@ -102,9 +108,19 @@ class RollingController:
         self._u_imp, self._u_hyb, self._u = np.zeros(3), np.zeros(3), np.zeros(3)
         self.f_d = np.zeros(3)  # the force reference actually used (pressing clipped)
 
+    def hold(self, x: np.ndarray) -> None:
+        """Hold the tool at ``x`` (3,) until a phase starts (before any, and between them)."""
+        self.x_imp[:] = x
+        self.stage = Stage.DONE
+
     def start(self, t: float, above: np.ndarray) -> None:
-        """Begin a phase at time ``t``: hover at ``above`` (3,), over the first stroke's start."""
-        self.x_imp[:] = above
+        """Begin a phase at time ``t``: move from the held point to ``above`` (3,), over the
+        first stroke's start, and hover there."""
+        self._from[:] = self.x_imp
+        self._to[:] = above
+        dist = float(np.linalg.norm(self._to - self._from))
+        # minimum jerk: its peak speed is 1.875 × its mean
+        self._transfer_s = 1.875 * dist / self.cfg.transfer_speed_m_s
         self.hybrid.reset()
         self.kf.reset()
         self.stuck, self.t_stuck, self._above_s = False, None, 0.0
@@ -160,8 +176,13 @@ class RollingController:
     def _advance(self, t: float, dt: float, x: np.ndarray, f: np.ndarray) -> None:
         """The stage transitions of this tick."""
         cfg, stage, since = self.cfg, self.stage, t - self.t_stage
-        if stage == Stage.HOVER and since >= cfg.hover_s:
-            self._enter(Stage.APPROACH, t)
+        if stage == Stage.HOVER:
+            s = since / self._transfer_s if self._transfer_s > 0.0 else 1.0
+            b = min(max(s, 0.0), 1.0)
+            b = b**3 * (10.0 - 15.0 * b + 6.0 * b * b)  # minimum jerk
+            self.x_imp[:] = self._from + b * (self._to - self._from)
+            if since >= self._transfer_s + cfg.hover_s:
+                self._enter(Stage.APPROACH, t)
         elif stage == Stage.APPROACH:
             self.x_imp[2] -= cfg.approach_speed_m_s * dt
             if f[2] <= -cfg.contact_n:  # the impedance holds its target through the blend

@@ -23,6 +23,7 @@ from student_station.rolling.skill import SkillReference, learn_force, learn_mot
 from student_station.rolling.skill_file import load_compliant, save_compliant
 
 ROLLED_HALF_M = 0.04
+REVERSAL_M_S = 0.01  # the hand's stroke speed beyond which its direction counts
 COLS = ("t", "stage", "stroke", "fx", "fy", "fz", "ux", "uy", "uz", "x", "y", "gamma", "u_dev")
 
 
@@ -34,6 +35,7 @@ class TeleopReference:
         self._start = start.copy()
         self._grasp: np.ndarray | None = None
         self._x, self._xd, self._z3, self._f = start.copy(), np.zeros(3), np.zeros(3), np.zeros(3)
+        self.stroke, self._sign = 0, 0.0  # strokes counted at the hand's reversals
 
     def start(self) -> np.ndarray:
         return self._start
@@ -45,7 +47,12 @@ class TeleopReference:
             self._x[:2] = self._start[:2] + (teacher.x[:2] - self._grasp[:2])
             self._xd[:2] = teacher.xd[:2]
             self._f[2] = min(float(teacher.f_h[2]), 0.0)  # the hand presses; it never pulls
-        return RollRef(self._x, self._xd, self._z3, self._f, 0, 0.0, False)
+            v = float(teacher.xd[1])
+            if abs(v) > REVERSAL_M_S:
+                if self._sign != 0.0 and (v > 0.0) != (self._sign > 0.0):
+                    self.stroke += 1
+                self._sign = v
+        return RollRef(self._x, self._xd, self._z3, self._f, self.stroke, 0.0, False)
 
 
 class PhaseRun:
