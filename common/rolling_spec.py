@@ -56,7 +56,7 @@ class StrokeSpec:
 
 @dataclass(frozen=True)
 class CorrectSpec:
-    """The scripted operator's correction in shared control (design §4.3)."""
+    """The scripted operator's correction in shared control (docs/rolling.md)."""
 
     fy_target: float  # N, the felt |f_y| the hand drives towards
     start_fy: float  # N, the felt |f_y| at which the hand starts correcting

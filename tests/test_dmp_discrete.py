@@ -1,6 +1,6 @@
 """The discrete DMP of P2 (6)-(10) and its chaining (12)-(13): fitted strokes reproduce their
-demonstration, converge, mirror and generalise; segments join without a jump (design checks
-B1-B2); the integration against RK4; the strokes of a noisy back-and-forth demonstration."""
+demonstration, converge, mirror and generalise; segments join without a jump;
+the integration against RK4; the strokes of a noisy back-and-forth demonstration."""
 
 from __future__ import annotations
 
@@ -111,13 +111,13 @@ def test_a_fitted_stroke_reproduces_its_demonstration_and_converges(name):
     t, P, W, scaled, amp = fitted(name)
     R, dmp = play(W, scaled, P[0], P[-1])
     err = np.max(np.abs(R - P[1:])) / amp
-    assert err <= 0.01  # design B1: 1% of the amplitude at N = 50
+    assert err <= 0.01  # 1% of the amplitude at N = 50
     assert err <= 1.5 * SHAPES[name][3]
     while not dmp.done:
         dmp.step(DT)
     assert dmp.x < CFG.x_end and dmp.t_s <= TAU + 2 * DT
     miss = abs(dmp.p[0] - P[-1, 0])
-    assert miss < (1e-4 if scaled[0] else 1e-3)  # design B1: 0.1 mm (and 1 mN)
+    assert miss < (1e-4 if scaled[0] else 1e-3)  # 0.1 mm (and 1 mN)
     assert miss <= 1.5 * SHAPES[name][4]
 
 
@@ -125,7 +125,7 @@ def test_swapping_start_and_goal_mirrors_a_scaled_stroke():
     _, P, W, scaled, _ = fitted("overshoot")
     fwd, _ = play(W, scaled, P[0], P[-1])
     back, _ = play(W, scaled, P[-1], P[0])
-    assert np.max(np.abs(fwd + back - (P[0] + P[-1]))) <= 1e-12  # measured 0 (B1: 1e-9)
+    assert np.max(np.abs(fwd + back - (P[0] + P[-1]))) <= 1e-12  # measured 0
     assert np.max(np.abs(back - P[-1])) > 0.1  # it did travel the other way
 
 
@@ -227,7 +227,7 @@ def test_merged_segments_join_without_a_jump_and_reach_their_goals():
     assert boundaries.size == len(segs) - 1
     jump_p = np.abs(p[1:] - p[:-1] - DT * pd[1:])
     jump_v = np.abs(pd[1:] - pd[:-1] - DT * pdd[1:])
-    assert jump_p[boundaries - 1].max() < 1e-12  # design B2
+    assert jump_p[boundaries - 1].max() < 1e-12  # no jump
     assert jump_v[boundaries - 1].max() < 1e-9
     assert jump_p.max() < 1e-12 and jump_v.max() < 1e-9
     for k, b in enumerate(boundaries):  # each segment ended close to its goal

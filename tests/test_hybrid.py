@@ -1,7 +1,7 @@
 """Hybrid force/position control, P2 (14)-(19): the selection's algebra, the independence of
 the two subspaces, and the closed loop on a 5 kg point mass (``tests/rolling_plant.py``)
 pressed along z on a stiff spring and on a yielding plateau, its force measured with 0.4 N of
-noise through ``ForceKalman`` (check C1 without the robot)."""
+noise through ``ForceKalman`` (without the robot)."""
 
 from __future__ import annotations
 
@@ -127,7 +127,7 @@ def test_the_force_settles_at_f_d_without_chatter(surface, err_bound, std_bound)
 )
 def test_a_5mm_lower_surface_leaves_the_steady_force_unchanged(surface, bound):
     """The same press on a surface 5 mm lower (the tool starts 5 mm above it, falls and lands):
-    the last second's mean f_z moves by 0.022 N (spring) and 0.024 N (plateau); C1's bound is
+    the last second's mean f_z moves by 0.022 N (spring) and 0.024 N (plateau); the bound is
     0.3 N. The landing is the force loop's, without an approach stage: it hits 18 N."""
     lower = replace(surface, top_m=surface.top_m - 0.005)
     on, below = press(surface).f[:, 2], press(lower, seconds=4.0).f[:, 2]

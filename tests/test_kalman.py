@@ -1,5 +1,5 @@
 """The contact force's Kalman filter (P2 §III.C): its figures on synthetic signals with 0.4 N
-white noise at 1 kHz (check D2), its steady-state path against an exact time-varying filter
+white noise at 1 kHz, its steady-state path against an exact time-varying filter
 written here independently, and the spans the station coasts through."""
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ class ExactKalman:
 
 
 def test_a_constant_force_loses_most_of_its_noise():
-    """D1/D2: 0.4 N → 0.096 N (×4.2) on −5 N held 10 s (the first 0.1 s of settling left out)."""
+    """0.4 N → 0.096 N (×4.2) on −5 N held 10 s (the first 0.1 s of settling left out)."""
     truth = np.full(10_000, -5.0)
     err = filtered(truth)[100:] - truth[100:]
     assert abs(err.mean()) < 0.01
@@ -53,21 +53,21 @@ def test_a_constant_force_loses_most_of_its_noise():
 
 
 def test_a_5n_step_reaches_90_percent_in_19_ms():
-    """D2: noise-free, from a settled 0 N; the two-state filter overshoots a step by a fifth."""
+    """noise-free, from a settled 0 N; the two-state filter overshoots a step by a fifth."""
     truth = np.r_[np.zeros(100), np.full(400, 5.0)]
     out = filtered(truth, noise=0.0)
     rise_ms = np.argmax(out[100:] >= 4.5) + 1
-    assert 15 <= rise_ms <= 25  # measured 19 ms; D2's bound 25 ms
+    assert 15 <= rise_ms <= 25  # measured 19 ms; the bound 25 ms
     assert out.max() - 5.0 <= 1.5  # measured overshoot 1.0 N
     assert abs(out[-1] - 5.0) < 1e-3
 
 
 def test_a_1hz_sine_is_tracked_within_0_1n_rms():
-    """D2: 2 N amplitude at 1 Hz, 10 s; RMSE against the true sine (the first 0.1 s left out)."""
+    """2 N amplitude at 1 Hz, 10 s; RMSE against the true sine (the first 0.1 s left out)."""
     t = np.arange(10_000) * DT
     truth = 2.0 * np.sin(2.0 * np.pi * t)
     rmse = np.sqrt(np.mean((filtered(truth, seed=1)[100:] - truth[100:]) ** 2))
-    assert rmse <= 0.13  # measured 0.091; D2's bound 0.15
+    assert rmse <= 0.13  # measured 0.091; the bound 0.15
 
 
 def test_the_steady_state_gain_equals_the_exact_filter_once_converged():

@@ -80,7 +80,7 @@ def test_rls_without_forgetting_is_batch_weighted_least_squares():
 
 def test_one_streaming_pass_fits_a_smooth_target():
     """8000 noisy samples (σ = 0.3) in the DMP's phase order: RMSE over the phase as the DMP
-    visits it measured 0.0165 (uniform in x 0.0182; the design's prototype 0.024)."""
+    visits it measured 0.0165 (uniform in x 0.0182)."""
     model, _, _ = noisy_pass()
     x = dmp_phase(4001)
     rmse = math.sqrt(np.mean((np.array([model.predict(v) for v in x]) - target(x)) ** 2))

@@ -1,6 +1,6 @@
 """The rolling student in the closed loop on the simulated Panda (P2 §IV): the phenomena of P2's
-dough experiment (design §6 A5), the Kalman filter on the real arm (D1), the transitions of P2
-(20) (C2), the hybrid controller's selection (C1), determinism and the arm's safety.
+dough experiment, the Kalman filter on the real arm, the transitions of P2
+(20), the hybrid controller's selection, determinism and the arm's safety.
 
 Every run is one ``run_solo`` phase (``tests.rolling_runs``), simulated once per process and
 shared by the tests that read it. Forces are the KF-filtered sensed force over the ROLL stage,
@@ -75,7 +75,7 @@ def assert_success(spec: Spec, fy_limit_n: float, thinning_min: float) -> None:
     assert thinning(run) >= thinning_min
 
 
-# A5: the P2 phenomena in the closed loop
+# the P2 phenomena in the closed loop
 
 
 def test_medium_dough_rolls_at_5n():
@@ -89,7 +89,7 @@ def test_soft_dough_sticks_at_5n_and_the_roll_is_given_up():
     run = solo(SOFT)
     assert STUCK_FY_N < fy_max(SOFT) <= 9.0
     assert stuck_s(SOFT) >= STUCK_S
-    assert -6.0 <= roll_mean(SOFT, "f_kf_z") <= -4.0  # the demonstrated force (E2)
+    assert -6.0 <= roll_mean(SOFT, "f_kf_z") <= -4.0  # the demonstrated force
     # given up stuck_retreat_s after sticking, in the first of its three strokes
     st, t = column(run, "stage"), column(run, "t")
     out = t[np.flatnonzero(st == Stage.TRANSITION_OUT)[0]]
@@ -111,7 +111,7 @@ def test_stiff_dough_is_not_finished_at_5n():
     assert not run.stuck and strokes_rolled(STIFF) == STROKES
 
 
-# D1: the Kalman filter on the arm
+# the Kalman filter on the arm
 
 
 def test_kalman_filter_cuts_the_sensor_noise_on_a_steady_press():
@@ -132,7 +132,7 @@ def test_kalman_filter_cuts_the_sensor_noise_on_a_steady_press():
     assert np.all(raw.std(axis=0) >= 0.9 * RollingArmConfig().force_noise_n)
 
 
-# C2: the transitions of P2 (20)
+# the transitions of P2 (20)
 
 
 def test_transitions_spread_the_command_over_t():
@@ -167,7 +167,7 @@ def test_an_instant_switch_steps_the_command_and_still_rolls():
     assert strokes_rolled(SWITCH) == STROKES and not run.stuck
 
 
-# C1: the selection M_p = diag(1, 1, 0) in ROLL
+# the selection M_p = diag(1, 1, 0) in ROLL
 
 
 def test_z_is_force_controlled():

@@ -1,6 +1,6 @@
 """The controller transition of P2 (20): β(t) and the blend, and the ablation on the 1-DoF
 contact (``tests/rolling_plant.py``): from an impedance pressing 5 mm into a 20 kN/m spring to
-the hybrid force controller at f_d = −5 N, blended over T = 0.25 s or switched at once (C2)."""
+the hybrid force controller at f_d = −5 N, blended over T = 0.25 s or switched at once."""
 
 from __future__ import annotations
 
@@ -98,7 +98,7 @@ def switch(t_s: float, integrate_at_beta: bool = True, seconds: float = 3.0) -> 
 def test_the_window_spreads_the_command_step_and_bounds_the_overshoot():
     """Pressing with 9.1 N before the switch: at once, the command jumps 6.1 N in one tick
     and the force overshoots −5 N by 1.9 N; over 0.25 s the command moves ≤ 0.05 N a tick
-    (C2: ≥ 5× less; ≤ 1 N) and overshoots by 0.85 N (C2: ≤ 1.5 N); both end at −5 N."""
+    (≥ 5× less; ≤ 1 N) and overshoots by 0.85 N (≤ 1.5 N); both end at −5 N."""
     instant, blended = switch(0.0), switch(0.25)
     assert instant.f_before_n == pytest.approx(-9.09, abs=0.05)
     assert instant.step_n >= 4.0  # measured 6.1 N
