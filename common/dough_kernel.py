@@ -76,36 +76,52 @@ def _transport(h, i, lost, j_back, j_front, direction, gap, dy, h_min):
         _deposit(h, i, rest, tail, -direction, 1)
 
 
+@kernel("UniTuple(i8, 2)(f8, f8, f8, f8, i8)")
+def _cells(lo, hi, origin, size, n):
+    """The first and last cell of a row of ``n`` (from ``origin``, ``size`` wide) that
+    [lo, hi] touches."""
+    return max(int(math.floor((lo - origin) / size)), 0), min(
+        int(math.ceil((hi - origin) / size)), n - 1
+    )
+
+
+@kernel("UniTuple(f8, 2)(f8, f8, f8, f8[::1], f8)")
+def _column(hj, c, rate, geo, dt):
+    """A column of rest thickness ``hj`` squeezed to ``c`` by the pin, ``c`` changing at
+    ``rate`` (m/s): its pressure and this step's plastic strain. Trial strain ε = (h − c)/h;
+    overstress flow Δε_p = dt (E ε − σ_y)/(η + E dt) (backward Euler of
+    η ε̇_p = E(ε − ε_p) − σ_y); p = E (ε − Δε_p), and below yield p = E (ε + τ_r ε̇) with
+    ε̇ = −ċ/h (viscoelastic, never pulling)."""
+    modulus, sigma0, m_hard = geo[MODULUS], geo[YIELD], geo[HARDENING]
+    eps = (hj - c) / hj
+    sigma_y = sigma0 if m_hard == 0.0 else sigma0 * (geo[H_REF] / hj) ** m_hard
+    over = modulus * eps - sigma_y
+    d_eps = dt * over / (geo[VISCOSITY] + modulus * dt) if over > 0.0 else 0.0
+    p = modulus * (eps - d_eps)
+    if d_eps == 0.0:
+        p = max(p - modulus * geo[RETARDATION] * rate / hj, 0.0)
+    return p, d_eps
+
+
 @kernel("void(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8, b1, f8[::1])")
 def dough_step(h, geo, pos, vel, dt, commit, out):
     """The pin at ``pos`` moving at ``vel`` (its axis centre, m and m/s) on dough ``h``.
 
     Writes the force on the pin (``out[FX:FZ+1]``, N, through its axis at x = ``out[X_COP]``)
     and the contact's figures into ``out``; with ``commit`` the plastic flow of this ``dt``
-    is applied to ``h``. Per column: trial strain
-    ε = (h − c)/h with c the gap between the pin and the table, overstress flow
-    Δε_p = dt (E ε − σ_y)/(η + E dt) (backward Euler of η ε̇_p = E(ε − ε_p) − σ_y), pressure
-    p = E (ε − Δε_p), and below yield p = E (ε + τ_r ε̇) (viscoelastic, never pulling).
+    is applied to ``h``. Each column's pressure is :func:`_column`'s.
     """
     nx, ny = h.shape
     x0, y0, dx, dy, zt = geo[X0], geo[Y0], geo[DX], geo[DY], geo[Z_TABLE]
-    radius, half_len, modulus = geo[RADIUS], 0.5 * geo[LENGTH], geo[MODULUS]
-    sigma0, eta, m_hard = geo[YIELD], geo[VISCOSITY], geo[HARDENING]
-    h_ref, h_min, tau_r = geo[H_REF], geo[H_MIN], geo[RETARDATION]
+    radius, half_len, h_min = geo[RADIUS], 0.5 * geo[LENGTH], geo[H_MIN]
     xc, yc, zc = pos[0], pos[1], pos[2]
     for k in range(OUT_SIZE):
         out[k] = 0.0
     gap = max(zc - radius - zt, 0.0)
     out[GAP] = gap
-    direction = 0
-    if vel[1] > 1e-3:
-        direction = 1
-    elif vel[1] < -1e-3:
-        direction = -1
-    j_lo = max(int(math.floor((yc - radius - y0) / dy)), 0)
-    j_hi = min(int(math.ceil((yc + radius - y0) / dy)), ny - 1)
-    i_lo = max(int(math.floor((xc - half_len - x0) / dx)), 0)
-    i_hi = min(int(math.ceil((xc + half_len - x0) / dx)), nx - 1)
+    direction = 1 if vel[1] > 1e-3 else (-1 if vel[1] < -1e-3 else 0)  # along the stroke
+    i_lo, i_hi = _cells(xc - half_len, xc + half_len, x0, dx, nx)  # slices under the pin
+    j_lo, j_hi = _cells(yc - radius, yc + radius, y0, dy, ny)  # its footprint along y
     fz = fy = mx = 0.0
     h_top = 0.0
     front = 0.0
@@ -131,14 +147,8 @@ def dough_step(h, geo, pos, vel, dt, commit, out):
                 continue
             if zt + hj > h_top:
                 h_top = zt + hj
-            eps = (hj - c) / hj
-            sigma_y = sigma0 if m_hard == 0.0 else sigma0 * (h_ref / hj) ** m_hard
-            over = modulus * eps - sigma_y
-            d_eps = dt * over / (eta + modulus * dt) if over > 0.0 else 0.0
-            p = modulus * (eps - d_eps)
-            if d_eps == 0.0:  # viscoelastic (Kelvin-Voigt): E τ_r ε̇, ε̇ = −ċ/h
-                rate = vel[2] - vel[1] * (z_b - z_a) / dy
-                p = max(p - modulus * tau_r * rate / hj, 0.0)
+            rate = vel[2] - vel[1] * (z_b - z_a) / dy  # ċ: the pin's surface over the column
+            p, d_eps = _column(hj, c, rate, geo, dt)
             fz += p * area
             fy -= p * (xb - xa) * (z_b - z_a)  # normal to the surface: against the front arc
             mx += p * area * xm
@@ -156,12 +166,10 @@ def dough_step(h, geo, pos, vel, dt, commit, out):
         if commit and lost > 0.0:
             out[FLOWED] += lost * dx * dy
             _transport(h, i, lost, j_back, j_front, direction, gap, dy, h_min)
-    out[FZ] = fz
-    out[FY] = fy
+    out[FZ], out[FY] = fz, fy
     out[X_COP] = mx / fz if fz > 0.0 else xc
-    v = vel[0]
+    v = vel[0]  # sliding along the axis: friction, regularised below v_eps
     out[FX] = -geo[FRICTION] * fz * v / math.sqrt(v * v + geo[V_EPS] * geo[V_EPS])
     out[SINKAGE] = max(h_top - (zc - radius), 0.0)
     out[CONTACT] = front
-    a = max(front, dy)
-    out[PHI] = a / (a + gap)
+    out[PHI] = max(front, dy) / (max(front, dy) + gap)
