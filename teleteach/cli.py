@@ -383,7 +383,7 @@ def bench(
     if json_out:
         print(json.dumps(result, indent=2))
         return
-    from teleteach.demo import print_bench
+    from teleteach.bench_report import print_bench
 
     print_bench(result, Console())
 
