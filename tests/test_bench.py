@@ -76,3 +76,14 @@ def _check_rolling(b: dict) -> None:
     assert rs["student_sections_us"]["control"]["median"] > 0
     for name in ("rolling_tick_over_floor", "rolling_over_p1_student", "dough_median_us"):
         assert b["targets"][name]["value"] > 0 and isinstance(b["targets"][name]["met"], bool)
+    # the table without --json shows the same figures, P2's too
+    from io import StringIO
+
+    from rich.console import Console
+
+    from teleteach.bench_report import print_bench
+
+    text = StringIO()
+    print_bench(b, Console(file=text, width=200))
+    for row in ("floor: mj_step", "student tick", "dough step", "LWPR update", "dough scenario"):
+        assert row in text.getvalue(), row
