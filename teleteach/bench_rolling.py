@@ -169,7 +169,9 @@ def rolling_scenario(max_s: float | None = None) -> dict:
     scn = load_rolling_scenario(bundled_scenario("dough.toml"))
     kw = {} if max_s is None else {"max_s": max_s}
     teacher, student, run = run_rolling_inproc(scn, TeacherConfig(), RollingStudentConfig(), **kw)
-    results = rolling_results(scn, teacher, student, **run)
+    results = rolling_results(
+        scn, teacher.report(), student.report(), student.trace.arrays(), **run
+    )
     phases = results["rolling"]["phases"]
     sections = {k: v for k, v in student.timer.summary_us().items() if v["p99"] > 0.0}
     return {

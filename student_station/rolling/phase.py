@@ -194,8 +194,8 @@ def correction_figures(run: PhaseRun) -> dict:
 
 
 def finish_phase(station, run: PhaseRun) -> dict:
-    """The phase's figures and verdict; its demonstrations learned, its skill saved."""
-    run.finished = True
+    """The phase's figures and verdict; its demonstrations learned, its skill saved (the
+    caller marks the run finished once this has returned)."""
     arm, spec, scn = station.arm, run.spec, station.scenario
     _learn(station, run)
     _save(station, run)

@@ -12,6 +12,8 @@ skills saved, and the student reports the phase done.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from common.errors import StationError
@@ -71,6 +73,7 @@ class RollingStudentStation(StationClock):
         self.trace = Trace(TRACE, max(1, round(1.0 / (cfg.trace_hz * self.dt))), trace_capacity)
         self._u_dev = np.zeros(3)
         self._x_hold = self.arm.robot.x.copy()
+        self._finishing: tuple[threading.Thread, list] | None = None  # a phase's end, learning
 
     # -- one tick ---------------------------------------------------------------------------
     def tick(self) -> None:
@@ -88,7 +91,7 @@ class RollingStudentStation(StationClock):
         else:
             arm.tick(t, self._x_hold, np.zeros(3), np.zeros(3), np.zeros(3))
         if run is not None and arm.control.stage == Stage.DONE and not run.finished:
-            self.phases.append(finish_phase(self, run))
+            self._finish(run)
         timer.lap(CONTROL)
         self.link.publish(self._message)
         timer.lap(MESSAGING)
@@ -97,6 +100,27 @@ class RollingStudentStation(StationClock):
         timer.lap(LOGGING)
         timer.end()
         self.k += 1
+
+    def _finish(self, run: PhaseRun) -> None:
+        """The phase's end: learn its demonstrations, save its skill, record its figures; on
+        a thread in real time (the loop keeps its rate; the phase counts as done, and the
+        next one can start, once it has returned), in the tick in lockstep (deterministic)."""
+        if not self.cfg.learn_in_background:
+            self.phases.append(finish_phase(self, run))
+            run.finished = True
+        elif self._finishing is None:
+            done: list[dict] = []
+            worker = threading.Thread(target=lambda: done.append(finish_phase(self, run)))
+            worker.start()
+            self._finishing = (worker, done)
+        elif not self._finishing[0].is_alive():
+            worker, done = self._finishing
+            worker.join()
+            self._finishing = None
+            if not done:
+                raise StationError(f"student: learning phase {run.spec.name!r} failed")
+            self.phases.append(done[0])
+            run.finished = True
 
     def _follow(self, teacher: RollingTeacherState) -> None:
         """Start the phase the teacher announces, once the current one is done."""
