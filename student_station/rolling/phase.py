@@ -99,7 +99,7 @@ class PhaseRun:
             stroke = ref.stroke if ctl.stage == ROLL else -1
             self.rows[self.n] = (
                 station.sim_time(), int(ctl.stage), stroke, *ctl.kf.f, *arm.u_task,
-                arm.robot.x[0], arm.robot.x[1], gamma, station._u_dev[2],
+                arm.robot.x[0], arm.robot.x[1], gamma, station.u_dev[2],
             )  # fmt: skip
             self.n += 1
 

@@ -71,7 +71,7 @@ class RollingStudentStation(StationClock):
         self.shared = SharedControl()
         self.refused: str | None = None  # why the teacher's scenario is not ours
         self.trace = Trace(TRACE, max(1, round(1.0 / (cfg.trace_hz * self.dt))), trace_capacity)
-        self._u_dev = np.zeros(3)
+        self.u_dev = np.zeros(3)  # the operator's device output u (P2 (22)), as received
         self._x_hold = self.arm.robot.x.copy()
         self._finishing: tuple[threading.Thread, list] | None = None  # a phase's end, learning
 
@@ -152,14 +152,14 @@ class RollingStudentStation(StationClock):
         gamma = 0
         if teacher is not None:
             gamma = int(round(teacher.gamma))
-            self._u_dev[:] = teacher.u
+            self.u_dev[:] = teacher.u
         if ctl.stage == Stage.TRANSITION_IN:
             ref = run.landing(teacher)
         elif ctl.rolling:
             if control == Control.SHARED:
                 run.source.player.gamma = gamma
                 ctl.operator_in_loop = gamma == 1
-                dy = self.shared.step(np.zeros(3), self._u_dev, gamma, self.dt)
+                dy = self.shared.step(np.zeros(3), self.u_dev, gamma, self.dt)
                 run.source.delta_y = float(dy[2])  # P2 (21): f_d = f_n + δy
             ref = run.reference(t - ctl.t_roll, teacher)
             if ref.done or (run.ends_with_teacher and teacher is not None and teacher.done > 0.5):
@@ -203,7 +203,7 @@ class RollingStudentStation(StationClock):
             f_raw=arm.f_raw, f_true=arm.f_true, x=arm.robot.x,
             x_d=ref.x if ref is not None else arm.robot.x,
             f_d=ref.f[2] if ref is not None else 0.0, u=arm.u_task,
-            gamma=run.gamma if run is not None else 0, u_dev=self._u_dev,
+            gamma=run.gamma if run is not None else 0, u_dev=self.u_dev,
             delta_n=float(self.shared.delta_y[2]), h_n=run.h_now() if run is not None else 0.0,
             thickness=view[1], sinkage=view[0],
         )  # fmt: skip

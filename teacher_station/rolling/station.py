@@ -16,7 +16,7 @@ from common.loop import SectionTimer
 from common.robot import Robot
 from common.rolling_messages import RollingStudentState, RollingTeacherState
 from common.rolling_spec import Control, RollingScenario
-from common.safety import Safety
+from common.safety import Safety, log_crossings
 from common.station_base import PeerLink, StationClock
 from common.task_control import hold_force
 from common.trace import Trace
@@ -84,9 +84,11 @@ class RollingTeacherStation(StationClock):
         t = self.sim_time()
         self._schedule(student, t)
         u = self._control(student, t)
-        crossed = self.safety.step(t, self.dt, robot.x, robot.xd, self.f_h, robot.q, robot.dq,
-                                   robot.clamped)  # fmt: skip
-        del crossed
+        crossed = self.safety.step(
+            t, self.dt, robot.x, robot.xd, self.f_h, robot.q, robot.dq, robot.clamped
+        )
+        if crossed:
+            log_crossings(self.role, crossed, self.safety, t)
         robot.command(self.safety.blend(u, robot.x, robot.xd))
         timer.lap(CONTROL)
         link.publish(self._message)
