@@ -180,7 +180,7 @@ def _save(station, run: PhaseRun) -> None:
 
 def correction_figures(run: PhaseRun) -> dict:
     """Shared control: the operator's effort per stroke (mean |u| while rolling it), how much
-    of the roll γ was on, and what H carries."""
+    of the roll γ was on, and the last stroke's effort over the second's."""
     roll = run.column("stage") == ROLL
     stroke, u = run.column("stroke")[roll], np.abs(run.column("u_dev")[roll])
     ks = [k for k in range(int(stroke.max()) + 1) if (stroke == k).any()] if roll.any() else []
