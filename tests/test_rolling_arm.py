@@ -39,7 +39,7 @@ LOWERED = Spec(1200.0, 5.0, dz_m=-0.005)
 THICK = Spec(1200.0, 5.0, thickness_m=0.025)  # the dough's top 5 mm higher, the same reference
 
 CONTROL = RollingControlConfig()
-STUCK_FY_N, STUCK_S = CONTROL.stuck_fy_n, CONTROL.stuck_s  # P2 Fig. 8: 6 N, 50 ms
+STUCK_FY_N, STUCK_S = CONTROL.stuck_fy_n, CONTROL.stuck_s  # P2 Fig. 8: 6 N, 0.1 s
 SUCCESS_FY_N = 2.0  # P2 Fig. 10
 FINISHED = 0.15  # scenarios/dough.toml's finished_thinning
 
@@ -85,7 +85,7 @@ def test_medium_dough_rolls_at_5n():
 
 
 def test_soft_dough_sticks_at_5n_and_the_roll_is_given_up():
-    # measured: f_y max 6.27 N, above 6 N for 64 ms, stuck at 3.41 s in the first stroke
+    # measured: f_y max 7.00 N, above 6 N for 0.41 s, stuck at 3.22 s in the first stroke
     run = solo(SOFT)
     assert STUCK_FY_N < fy_max(SOFT) <= 9.0
     assert stuck_s(SOFT) >= STUCK_S

@@ -57,7 +57,7 @@ class RollingControlConfig:
     retreat_m: float = 0.04  # lift after the roll
     retreat_speed_m_s: float = 0.04
     stuck_fy_n: float = 6.0  # P2 Fig. 8: beyond this the pin is stuck
-    stuck_s: float = 0.05
+    stuck_s: float = 0.1
     stuck_retreat_s: float = 1.0  # a stuck roll is given up after this much more
     # the pressing force a roll may ask (N, magnitudes): a force-controlled pin asked to pull
     # leaves the dough and flies up under its own force loop; one asked for more than the
