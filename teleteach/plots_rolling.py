@@ -245,18 +245,33 @@ def fig7_force(run: Run, path: Path) -> Path | None:
     return _save(fig, title, subtitle, path, top=0.3)
 
 
-def fig8_soft(run: Run, path: Path) -> Path | None:
-    """P2 Fig. 8: the demonstrated skill on a soft dough: y, f_y and f_z, the pin stuck."""
-    ph = run.phase("fail-soft", path.name)
+def _contact_figure(
+    run: Run,
+    path: Path,
+    name: str,
+    levels: tuple,
+    title: str,
+    flag: tuple[str, str, str],
+    y_ref: str | None = None,
+) -> Path | None:
+    """One phase's y, f_y and f_z with ``levels`` (P2 Fig. 8 and 10), titled ``title`` with the
+    verdict ``flag`` = (figure key, word if true, word if false); None without the phase."""
+    ph = run.phase(name, path.name)
     if ph is None:
         return None
+    ref = run.phase(y_ref, path.name) if y_ref in run.names else None
     fig, axes = _new(3)
-    levels = ((STUCK_FY_N, "±6 N: stuck", "tab:red"), (NORMAL_FY_N, "±3 N: normal", "tab:orange"))
-    _contact(axes[:, 0], ph, levels)
+    _contact(axes[:, 0], ph, levels, y_ref=ref)
     axes[-1, 0].set_xlabel(f"time from the start of {ph.name} (s)")
-    verdict = "stuck" if ph.figures.get("stuck") else "not stuck"
-    title = f"Fig. 8 (P2): the demonstrated skill on a soft dough: {verdict}"
-    return _save(fig, title, _outcome(ph), path)
+    key, yes, no = flag
+    return _save(fig, f"{title}: {yes if ph.figures.get(key) else no}", _outcome(ph), path)
+
+
+def fig8_soft(run: Run, path: Path) -> Path | None:
+    """P2 Fig. 8: the demonstrated skill on a soft dough: y, f_y and f_z, the pin stuck."""
+    levels = ((STUCK_FY_N, "±6 N: stuck", "tab:red"), (NORMAL_FY_N, "±3 N: normal", "tab:orange"))
+    title = "Fig. 8 (P2): the demonstrated skill on a soft dough"
+    return _contact_figure(run, path, "fail-soft", levels, title, ("stuck", "stuck", "not stuck"))
 
 
 def fig9_correction(run: Run, path: Path) -> Path | None:
@@ -292,16 +307,10 @@ def fig9_correction(run: Run, path: Path) -> Path | None:
 
 def fig10_replay(run: Run, path: Path) -> Path | None:
     """P2 Fig. 10: the corrected skill alone on a new soft dough: y, f_y, f_z."""
-    ph = run.phase("replay-soft", path.name)
-    if ph is None:
-        return None
-    demo = run.phase("demo-force", path.name) if "demo-force" in run.names else None
-    fig, axes = _new(3)
-    _contact(axes[:, 0], ph, ((SUCCESS_FY_N, "±2 N: success", "tab:green"),), y_ref=demo)
-    axes[-1, 0].set_xlabel(f"time from the start of {ph.name} (s)")
-    verdict = "success" if ph.figures.get("success") else "no success"
-    title = f"Fig. 10 (P2): the corrected skill alone on a new soft dough: {verdict}"
-    return _save(fig, title, _outcome(ph), path)
+    levels = ((SUCCESS_FY_N, "±2 N: success", "tab:green"),)
+    title = "Fig. 10 (P2): the corrected skill alone on a new soft dough"
+    flag = ("success", "success", "no success")
+    return _contact_figure(run, path, "replay-soft", levels, title, flag, y_ref="demo-force")
 
 
 def thickness_summary(run: Run, path: Path) -> Path | None:
