@@ -103,6 +103,51 @@ def _column(hj, c, rate, geo, dt):
     return p, d_eps
 
 
+@kernel(
+    "Tuple((f8, i8, i8))"
+    "(f8[:, ::1], i8, f8, f8, i8, i8, f8[::1], f8[::1], f8[::1], f8, b1, i8, f8[::1])"
+)
+def _slice(h, i, xa, xb, j_lo, j_hi, geo, pos, vel, dt, commit, direction, out):
+    """Slice ``i``'s columns under the pin (its part [xa, xb] across the axis, cells j_lo to
+    j_hi): their pressure summed into ``out`` (FZ, FY, the moment about x in X_COP, the top
+    height in SINKAGE, the front contact in CONTACT, YIELDED); with ``commit`` their plastic
+    flow applied. Returns the height-volume lost (m) and the first and last cell touched."""
+    y0, dy, zt, radius, h_min = geo[Y0], geo[DY], geo[Z_TABLE], geo[RADIUS], geo[H_MIN]
+    yc, zc = pos[1], pos[2]
+    cover, area, xm = (xb - xa) / geo[DX], (xb - xa) * dy, 0.5 * (xa + xb)
+    lost = 0.0
+    j_back, j_front = -1, -1
+    for j in range(j_lo, j_hi + 1):
+        hj = h[i, j]
+        if hj <= h_min:
+            continue
+        yj = y0 + (j + 0.5) * dy
+        z_a = _surface(yj - 0.5 * dy - yc, radius, zc)
+        z_b = _surface(yj + 0.5 * dy - yc, radius, zc)
+        c = 0.5 * (z_a + z_b) - zt  # the column's height under the pin
+        if c >= hj:
+            continue
+        if zt + hj > out[SINKAGE]:
+            out[SINKAGE] = zt + hj
+        rate = vel[2] - vel[1] * (z_b - z_a) / dy  # ċ: the pin's surface over the column
+        p, d_eps = _column(hj, c, rate, geo, dt)
+        out[FZ] += p * area
+        out[FY] -= p * (xb - xa) * (z_b - z_a)  # normal to the surface: against the front arc
+        out[X_COP] += p * area * xm
+        if d_eps > 0.0:
+            out[YIELDED] += cover
+            if commit:
+                dh = cover * hj * d_eps
+                h[i, j] = hj - dh
+                lost += dh
+        if j_back < 0:
+            j_back = j
+        j_front = j
+        if direction != 0:
+            out[CONTACT] = max(out[CONTACT], (yj - yc) * direction + 0.5 * dy)
+    return lost, j_back, j_front
+
+
 @kernel("void(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8, b1, f8[::1])")
 def dough_step(h, geo, pos, vel, dt, commit, out):
     """The pin at ``pos`` moving at ``vel`` (its axis centre, m and m/s) on dough ``h``.
@@ -118,56 +163,23 @@ def dough_step(h, geo, pos, vel, dt, commit, out):
     for k in range(OUT_SIZE):
         out[k] = 0.0
     gap = max(zc - radius - zt, 0.0)
-    out[GAP] = gap
     direction = 1 if vel[1] > 1e-3 else (-1 if vel[1] < -1e-3 else 0)  # along the stroke
     i_lo, i_hi = _cells(xc - half_len, xc + half_len, x0, dx, nx)  # slices under the pin
     j_lo, j_hi = _cells(yc - radius, yc + radius, y0, dy, ny)  # its footprint along y
-    fz = fy = mx = 0.0
-    h_top = 0.0
-    front = 0.0
     for i in range(i_lo, i_hi + 1):
         xa = max(x0 + i * dx, xc - half_len)  # the part of slice i under the pin
         xb = min(x0 + (i + 1) * dx, xc + half_len)
         if xb <= xa:
             continue
-        cover = (xb - xa) / dx
-        area = (xb - xa) * dy
-        xm = 0.5 * (xa + xb)
-        lost = 0.0  # height-volume (m) this slice's columns lose to plastic flow
-        j_back, j_front = -1, -1
-        for j in range(j_lo, j_hi + 1):
-            hj = h[i, j]
-            if hj <= h_min:
-                continue
-            yj = y0 + (j + 0.5) * dy
-            z_a = _surface(yj - 0.5 * dy - yc, radius, zc)
-            z_b = _surface(yj + 0.5 * dy - yc, radius, zc)
-            c = 0.5 * (z_a + z_b) - zt  # the column's height under the pin
-            if c >= hj:
-                continue
-            if zt + hj > h_top:
-                h_top = zt + hj
-            rate = vel[2] - vel[1] * (z_b - z_a) / dy  # ċ: the pin's surface over the column
-            p, d_eps = _column(hj, c, rate, geo, dt)
-            fz += p * area
-            fy -= p * (xb - xa) * (z_b - z_a)  # normal to the surface: against the front arc
-            mx += p * area * xm
-            if d_eps > 0.0:
-                out[YIELDED] += cover
-                if commit:
-                    dh = cover * hj * d_eps
-                    h[i, j] = hj - dh
-                    lost += dh
-            if j_back < 0:
-                j_back = j
-            j_front = j
-            if direction != 0:
-                front = max(front, (yj - yc) * direction + 0.5 * dy)
+        lost, j_back, j_front = _slice(
+            h, i, xa, xb, j_lo, j_hi, geo, pos, vel, dt, commit, direction, out
+        )
         if commit and lost > 0.0:
             out[FLOWED] += lost * dx * dy
             _transport(h, i, lost, j_back, j_front, direction, gap, dy, h_min)
-    out[FZ], out[FY] = fz, fy
-    out[X_COP] = mx / fz if fz > 0.0 else xc
+    fz, h_top, front = out[FZ], out[SINKAGE], out[CONTACT]
+    out[GAP] = gap
+    out[X_COP] = out[X_COP] / fz if fz > 0.0 else xc
     v = vel[0]  # sliding along the axis: friction, regularised below v_eps
     out[FX] = -geo[FRICTION] * fz * v / math.sqrt(v * v + geo[V_EPS] * geo[V_EPS])
     out[SINKAGE] = max(h_top - (zc - radius), 0.0)
