@@ -111,7 +111,8 @@ def test_each_station_keeps_its_rate(zenoh_run, role):
     assert loop["on_time_fraction"] >= 0.95
     # catch-up policy: beyond 10 ms of lag the missed control ticks are skipped (counted) and the
     # world coasts through them, so simulated time never trails wall time by more than ~10 ms
-    # plus one tick once the process runs; a stall of the VM itself (tens of ms at times) is reported as max_stall_ms, not hidden
+    # plus one tick once the process runs; a stall of the VM itself (tens of ms at times) is
+    # reported as max_stall_ms, not hidden
     assert loop["max_lag_ms"] <= 20.0
     assert loop["max_stall_ms"] >= loop["max_lag_ms"]
 
