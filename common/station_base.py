@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from common.errors import MessageError
+from common.linkauth import AUTH_REJECTIONS, LinkAuth
 from common.liveliness import LinkConfig, PeerMonitor
 from common.messages import Message, MessageLimits, encode
 from common.receiver import Receiver
@@ -40,6 +42,12 @@ class PeerLink:
     ``clock`` gives the time base of stamps, delays and the liveliness timeout (simulated time in
     lockstep, wall time in real time). ``impairment`` (netem) sits between the transport and the
     validator on the incoming direction, so its delays are in this station's time base.
+
+    Every message travels in an authenticated frame (:mod:`common.linkauth`) keyed by the
+    transport's session name and ``session_key``: a frame is opened (tag, then replay state)
+    before the impairment and the validator see its payload, so a forged or replayed frame is
+    only counted (``auth_failed``, ``replayed``). A new epoch is a restarted peer, whose seq
+    starts again: only then is the validator's sequence reset.
     """
 
     def __init__(
@@ -60,6 +68,8 @@ class PeerLink:
         self.clock = clock
         # the peer's message kind: "student"/"teacher", "rolling_…" for the rolling stations
         self.receiver = Receiver(protocol + peer_of(role), limits)
+        self.auth = LinkAuth(role, peer_of(role), transport.session_name, transport.session_key)
+        self.auth_counts = dict.fromkeys(AUTH_REJECTIONS, 0)
         self.monitor = PeerMonitor(1e-3 * link.peer_timeout_ms)
         self.last: Message | None = None
         self.previous: Message | None = None
@@ -79,7 +89,7 @@ class PeerLink:
     def poll(self) -> str | None:
         """Take every pending message; returns "present" / "lost" when presence changes."""
         now = self.clock()
-        payloads = self.transport.drain()
+        payloads = [p for p in map(self._open, self.transport.drain()) if p is not None]
         if self.impairment is not None:
             for payload in payloads:
                 self.impairment.offer(payload, now)
@@ -100,14 +110,29 @@ class PeerLink:
         event = self.monitor.update(now, self.transport.peer_token_alive())
         if event == "present":
             self.coupled_since = now
-        elif event == "lost":
-            self.receiver.reset_sequence()  # a restarted peer counts its seq from 0 again
+        elif event == "lost":  # the sequence stays: a restarted peer shows by its new epoch
             self.accel = [0.0, 0.0, 0.0]
             self._accel_stage = [0.0, 0.0, 0.0]
             self.coupled_since = float("inf")
         if event is not None:  # rare: once per change of presence
             _log.info("%s %s at t=%.3f", peer_of(self.role), event, now)
         return event
+
+    def _open(self, frame: bytes) -> bytes | None:
+        """The payload of a verified, fresh frame; None (counted) for any other."""
+        opener = self.auth.opener
+        epoch = opener.epoch
+        try:
+            payload = opener.open(frame)
+        except MessageError as err:
+            self.auth_counts[err.kind] += 1
+            if self.auth_counts[err.kind] == 1:
+                _log.warning("dropped a frame from the %s (%s)", peer_of(self.role), err)
+            return None
+        if epoch is not None and opener.epoch != epoch:
+            self.receiver.reset_sequence()  # a restarted peer counts its seq from 0 again
+            _log.info("%s restarted (a new epoch)", peer_of(self.role))
+        return payload
 
     @property
     def present(self) -> bool:
@@ -212,7 +237,7 @@ class PeerLink:
         return np.array(x_d), np.array(xd_d), f_d
 
     def publish(self, make: Callable[[int, float], Message]) -> None:
-        self.transport.publish(encode(make(self.seq, self.clock())))
+        self.transport.publish(self.auth.sealer.seal(encode(make(self.seq, self.clock()))))
         self.seq += 1
         if self.monitor.present:
             self.sent += 1
@@ -223,6 +248,7 @@ class PeerLink:
         s = self.receiver.stats()
         s["sent"] = self.sent
         s["unheard"] = self.unheard
+        s.update(self.auth_counts)  # auth_failed, replayed: frames dropped before decoding
         s["events"] = [{"t": t, "event": e} for t, e in self.monitor.events]
         if self.impairment is not None:
             s["impairment"] = self.impairment.stats()

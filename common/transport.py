@@ -30,7 +30,11 @@ def alive_key(session: str, role: str) -> str:
 
 
 class Transport(Protocol):
-    """One station's end of the link."""
+    """One station's end of the link. ``session_name`` and ``session_key`` (None: no key) key
+    the frames of the messages (:mod:`common.linkauth`)."""
+
+    session_name: str
+    session_key: bytes | None
 
     def publish(self, payload: bytes) -> None:
         """Send this station's state (non-blocking)."""
@@ -51,10 +55,12 @@ class InprocBus:
     A published payload is in flight until :meth:`flush`, which the lockstep runner calls once
     after both stations have stepped: each direction then carries a one-tick latency, the same for
     both stations whatever order they are stepped in. ``connected`` can be cleared to emulate a cut
-    link (for liveliness tests): payloads published while it is clear are lost.
+    link (for liveliness tests): payloads published while it is clear are lost. ``session``
+    names the session the frames are keyed by (no session key).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, session: str = "inproc") -> None:
+        self.session = session
         self._boxes: dict[str, deque[bytes]] = {role: deque() for role in ROLES}
         self._in_flight: list[tuple[str, bytes]] = []
         self.connected = True
@@ -87,6 +93,8 @@ class InprocEnd:
         self._bus = bus
         self.role = role
         self._peer = peer_of(role)
+        self.session_name = bus.session
+        self.session_key: bytes | None = None
 
     def publish(self, payload: bytes) -> None:
         self._bus._deliver(self._peer, bytes(payload))

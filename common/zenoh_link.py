@@ -13,12 +13,15 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any
 
 import zenoh
 
-from common.errors import TransportError
+from common.errors import ConfigError, TransportError
+from common.pki import read_session_key
 from common.transport import alive_key, peer_of, state_key
+from common.zenoh_acl import access_control
 
 MODES = ("peer", "client")
 PRIORITIES = {
@@ -42,6 +45,9 @@ class ZenohConfig:
     ``retry_ms`` is the constant period at which lost ``connect`` endpoints are retried (zenoh's
     default backs off from 1 s to 4 s, too slow to see a restarted peer come back).
     ``rx_queue`` is how many of the peer's newest messages are kept between two ``drain()``.
+    ``tls`` is a folder made by ``teleteach certs`` (empty: plain links): mutual TLS with the
+    certificate of the session's role, ``tls/`` endpoints only, and a default-deny access
+    control by certificate common name (:mod:`common.zenoh_acl`).
     """
 
     mode: str = "peer"
@@ -53,12 +59,14 @@ class ZenohConfig:
     rx_queue: int = 256
     max_block_us: int = 1000
     retry_ms: int = 100
+    tls: str = ""
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"zenoh.mode must be one of {MODES}, got {self.mode!r}")
         for name in ("listen", "connect"):
             _check_endpoints(name, getattr(self, name))
+        _check_tls(self)
         for name in ("multicast_scouting", "express"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"zenoh.{name} must be true or false, got {getattr(self, name)!r}")
@@ -105,13 +113,74 @@ def _check_endpoints(name: str, endpoints: object) -> None:
             )
 
 
+def _check_tls(cfg: ZenohConfig) -> None:
+    if not isinstance(cfg.tls, str):
+        raise ValueError(f"zenoh.tls must be a folder path (a string), got {cfg.tls!r}")
+    if not cfg.tls:
+        return
+    for name in ("listen", "connect"):
+        for ep in getattr(cfg, name):
+            if not ep.startswith("tls/"):
+                raise ValueError(
+                    f"zenoh.{name}: {ep!r} is not a tls/ endpoint; with zenoh.tls (--tls) set, "
+                    f"every endpoint is tls/<host>:<port>, e.g. {'tls/' + ep.split('/', 1)[1]!r}"
+                )
+    if cfg.multicast_scouting:
+        raise ValueError("zenoh.multicast_scouting must be false with zenoh.tls set")
+
+
+def _tls_files(tls: str, role: str) -> dict[str, str]:
+    """The readable CA, certificate and key of ``role`` in ``tls`` (absolute paths), or a
+    :class:`ConfigError` naming the file."""
+    folder = Path(tls)
+    files = {"ca": folder / "ca.pem", "cert": folder / f"{role}.pem", "key": folder / f"{role}.key"}
+    for path in files.values():
+        try:
+            with path.open("rb") as f:
+                f.read(1)
+        except OSError as e:
+            raise ConfigError(
+                f"zenoh.tls = {tls!r}: cannot read {path} ({e.strerror}); "
+                "make the folder with teleteach certs --out"
+            ) from None
+    return {k: str(p.resolve()) for k, p in files.items()}
+
+
+def _insert_tls(zcfg: zenoh.Config, tls: str, role: str | None, session: str | None) -> None:
+    """Mutual TLS with ``role``'s certificate and the access control of ``role`` in
+    ``session`` (only the CA's certificates connect; the SAN of a listener is checked)."""
+    if not role or not session:
+        raise ConfigError(f"zenoh.tls = {tls!r}: a TLS session needs its role and session name")
+    f = _tls_files(tls, role)
+    link = {
+        "root_ca_certificate": f["ca"],
+        "listen_certificate": f["cert"],
+        "listen_private_key": f["key"],
+        "connect_certificate": f["cert"],
+        "connect_private_key": f["key"],
+        "enable_mtls": True,
+        "verify_name_on_connect": True,
+        "close_link_on_expiration": True,
+    }
+    for key, value in link.items():
+        zcfg.insert_json5(f"transport/link/tls/{key}", json.dumps(value))
+    try:
+        acl = access_control(role, session)
+    except ValueError as e:
+        raise ConfigError(f"zenoh.tls = {tls!r}: {e}") from None
+    zcfg.insert_json5("access_control", json.dumps(acl))
+
+
 def _reason(err: Exception) -> str:
     """A zenoh error message without the Rust source locations."""
     return _RUST_LOCATION.sub("", str(err)).strip()
 
 
-def to_zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
-    """The ``zenoh.Config`` for ``cfg`` (zenoh defaults for everything not named here)."""
+def to_zenoh_config(
+    cfg: ZenohConfig, role: str | None = None, session: str | None = None
+) -> zenoh.Config:
+    """The ``zenoh.Config`` for ``cfg`` (zenoh defaults for everything not named here); with
+    ``cfg.tls``, the TLS and access control of ``role`` in ``session`` (both then needed)."""
     zcfg = zenoh.Config()
     retry = {"period_init_ms": cfg.retry_ms, "period_max_ms": cfg.retry_ms}
     zcfg.insert_json5("mode", json.dumps(cfg.mode))
@@ -122,14 +191,21 @@ def to_zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     zcfg.insert_json5(
         "transport/link/tx/queue/congestion_control/drop/wait_before_drop", str(cfg.max_block_us)
     )
+    if cfg.tls:
+        _insert_tls(zcfg, cfg.tls, role, session)
     return zcfg
 
 
-def open_session(cfg: ZenohConfig) -> zenoh.Session:
-    """Open a zenoh session; :class:`TransportError` names the endpoints and the cause."""
+def open_session(
+    cfg: ZenohConfig, role: str | None = None, session: str | None = None
+) -> zenoh.Session:
+    """Open a zenoh session (``role`` and ``session`` name the certificate and the access
+    control with ``cfg.tls``); :class:`TransportError` names the endpoints and the cause,
+    :class:`ConfigError` an unreadable TLS file."""
     where = f"mode={cfg.mode}, listen={list(cfg.listen)}, connect={list(cfg.connect)}"
+    zcfg = to_zenoh_config(cfg, role, session)
     try:
-        return zenoh.open(to_zenoh_config(cfg))
+        return zenoh.open(zcfg)
     except zenoh.ZError as e:
         reason = _reason(e)
         if "Address already in use" in reason:
@@ -217,7 +293,8 @@ class ZenohTransport:
 
     Publishes on ``state_key(session_name, role)``, receives the peer's state key, holds a token
     on ``alive_key(session_name, role)`` and watches the peer's. ``publish`` never raises on a
-    send failure: it counts it in ``send_errors``.
+    send failure: it counts it in ``send_errors``. ``session_key`` is the ``session.key`` of
+    ``cfg.tls`` (None without TLS), which keys the message frames (:mod:`common.linkauth`).
     """
 
     def __init__(self, role: str, session_name: str, cfg: ZenohConfig) -> None:
@@ -229,9 +306,10 @@ class ZenohTransport:
                 f"got {session_name!r}"
             )
         self.session_name = session_name
+        self.session_key = read_session_key(Path(cfg.tls)) if cfg.tls else None
         self.send_errors = 0
         self._closed = False
-        self._session = open_session(cfg)
+        self._session = open_session(cfg, role, session_name)
         try:
             self._pub = declare_publisher(self._session, state_key(session_name, role), cfg)
             self._sub = self._session.declare_subscriber(

@@ -17,6 +17,7 @@ from common.scenario import default_scenario_path, load_scenario, scenario_namer
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
 from teleteach.cli_helpers import _dashboard, _fail, _impairment, _run_station, _tdpa_sets, console
+from teleteach.cli_link import certs
 from teleteach.cli_options import (
     ConfigOpt,
     ConnectOpt,
@@ -32,6 +33,7 @@ from teleteach.cli_options import (
     SkillOpt,
     SkillsDirOpt,
     TdpaOpt,
+    TlsOpt,
     WaitOpt,
 )
 from teleteach.cli_rolling import (
@@ -69,6 +71,7 @@ def student(
     netem_seed: NetemSeedOpt = 0,
     tdpa: TdpaOpt = None,
     rerun: RerunOpt = "off",
+    tls: TlsOpt = "",
 ) -> None:
     """Run the student station (the robot on the table) in real time over Zenoh."""
     from student_station.skill_file import SkillLibrary, load_skill
@@ -99,17 +102,9 @@ def student(
 
         try:
             _run_station(
-                "student",
-                build,
-                session,
-                config,
-                connect,
-                listen,
-                duration,
-                out,
-                wait_peer,
-                rerun,
-            )
+                "student", build, session, config, connect, listen, duration, out, wait_peer,
+                rerun, tls,
+            )  # fmt: skip
         finally:
             if library is not None:
                 for path in library.flush():
@@ -133,6 +128,7 @@ def teacher(
     netem_seed: NetemSeedOpt = 0,
     tdpa: TdpaOpt = None,
     rerun: RerunOpt = "off",
+    tls: TlsOpt = "",
 ) -> None:
     """Run the teacher station (the scripted operator on the teacher robot) in real time."""
     from teacher_station.station import TeacherStation
@@ -152,8 +148,9 @@ def teacher(
             return station, scn.duration_s
 
         _run_station(
-            "teacher", build, session, config, connect, listen, duration, out, wait_peer, rerun
-        )
+            "teacher", build, session, config, connect, listen, duration, out, wait_peer, rerun,
+            tls,
+        )  # fmt: skip
     except TeleteachError as exc:
         raise _fail(exc) from None
 
@@ -389,6 +386,7 @@ def bench(
 
 
 app.command("roll-eval")(roll_eval)
+app.command()(certs)
 
 
 def main() -> None:  # pragma: no cover - console entry point

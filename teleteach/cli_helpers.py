@@ -24,10 +24,12 @@ def _fail(exc: Exception) -> typer.Exit:
     return typer.Exit(code=2)
 
 
-def _zenoh_config(config: Path | None, listen, connect):
+def _zenoh_config(config: Path | None, listen, connect, tls: str = ""):
     from common.zenoh_link import ZenohConfig
 
     data = dict(load_toml(config).get("zenoh", {})) if config else {}
+    if tls:
+        data["tls"] = tls
     if listen:
         data["listen"] = list(listen)
     if connect:
@@ -43,8 +45,9 @@ def _loop_config(config: Path | None) -> LoopConfig:
 
 
 def _run_station(
-    role: str, build, session, config, connect, listen, duration, out, wait_peer, rerun="off"
-):
+    role: str, build, session, config, connect, listen, duration, out, wait_peer, rerun="off",
+    tls="",
+):  # fmt: skip
     from common.zenoh_link import ZenohTransport
     from teleteach.runtime import (
         RunLimits,
@@ -58,7 +61,7 @@ def _run_station(
     logging.basicConfig(level=logging.INFO, format=f"{role}: %(message)s", stream=sys.stderr)
     stop = StopFlag()
     stop.install()
-    zcfg = _zenoh_config(config, listen, connect)
+    zcfg = _zenoh_config(config, listen, connect, tls)
     loop_cfg = _loop_config(config)
     dash_cfg = _dashboard(rerun, config)
     transport = ZenohTransport(role, session, zcfg)

@@ -65,3 +65,12 @@ SkillsDirOpt = Annotated[
     Path | None,
     typer.Option(help="Skill library folder: each skill the student reaches autonomy with."),
 ]
+
+TlsOpt = Annotated[
+    str,
+    typer.Option(
+        "--tls",
+        help="Folder made by 'teleteach certs': mutual TLS (tls/ endpoints only), access by "
+        "certificate name, session.key for the frames' HMAC.",
+    ),
+]

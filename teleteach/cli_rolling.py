@@ -96,7 +96,7 @@ def run_rolling_station(role: str, scn, args: dict) -> None:
 
     _run_station(
         role, build, args["session"], args["config"], args["connect"], args["listen"],
-        args["duration"], args["out"], args["wait_peer"], "off",
+        args["duration"], args["out"], args["wait_peer"], "off", args.get("tls", ""),
     )  # fmt: skip
 
 

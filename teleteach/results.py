@@ -73,6 +73,9 @@ def _network(teacher: dict, student: dict) -> dict:
         "duplicates": t["duplicates"] + s["duplicates"],
         "reordered": t["reordered"] + s["reordered"],
         "late": t["late"] + s["late"],
+        # frames dropped before decoding (common.linkauth): forged, corrupt, foreign, replayed
+        "auth_failed": t.get("auth_failed", 0) + s.get("auth_failed", 0),
+        "replayed": t.get("replayed", 0) + s.get("replayed", 0),
         "mean_delay_ms": sum(w * m for w, m in weights) / total if total else None,
         "p99_delay_ms": max(p99s) if p99s else None,
         # what each direction's netem did (None: not impaired)

@@ -208,18 +208,21 @@ def test_bad_messages_are_dropped_and_counted_and_never_reach_the_controller(pap
         encode(TeacherState(10**6, 0.0, np.array([50.0, 0, 0]), np.zeros(3), np.zeros(3))),
     ]
 
+    seal = pair.teacher.link.auth.sealer.seal  # bad contents in valid frames reach the decoder
+
     def inject(k):
         if k % 97 == 0:
-            student_end.extend(bad)
+            student_end.extend(seal(p) for p in bad)
+            student_end.extend(bad)  # unframed: dropped by the frame check
         if k % 101 == 0 and student_end:
-            student_end.append(student_end[-1])  # the newest message, twice
+            student_end.append(student_end[-1])  # the newest frame, twice
         if k % 103 == 0 and pair.student.link.last is not None:
-            student_end.append(encode(pair.student.link.last))  # an old one, out of order
+            student_end.append(seal(encode(pair.student.link.last)))  # an old one, out of order
 
     pair.run(6.0, inject)
     net = pair.student.link.stats()
     assert net["rejected"] >= 4 * 61
-    assert net["duplicates"] > 0 and net["reordered"] > 0
+    assert net["auth_failed"] >= 4 * 61 and net["replayed"] > 0 and net["reordered"] > 0
     assert net["counts"]["malformed"] > 0 and net["counts"]["non_finite"] > 0
     assert net["counts"]["out_of_range"] > 0 and net["counts"]["schema"] > 0
     tele = pair.student.report()["teleop"]
