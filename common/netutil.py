@@ -12,8 +12,10 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
-def loopback_endpoint(port: int) -> str:
-    """The Zenoh endpoint ``tcp/127.0.0.1:PORT``."""
+def loopback_endpoint(port: int, protocol: str = "tcp") -> str:
+    """The Zenoh endpoint ``<protocol>/127.0.0.1:PORT`` (``tcp`` or ``tls``)."""
     if not 0 < port < 65536:
         raise ValueError(f"port must be in 1..65535, got {port}")
-    return f"tcp/127.0.0.1:{port}"
+    if protocol not in ("tcp", "tls"):
+        raise ValueError(f"protocol must be tcp or tls, got {protocol!r}")
+    return f"{protocol}/127.0.0.1:{port}"

@@ -182,6 +182,7 @@ def demo(
             "(default: save:<out>/dashboard.rrd).",
         ),
     ] = None,
+    tls: TlsOpt = "",
 ) -> None:
     """Run both stations as two processes over Zenoh on loopback and summarise the run."""
     from netem.profile import parse_profile
@@ -216,6 +217,7 @@ def demo(
             netem=profile,
             tdpa=None if tdpa is None else tdpa == "on",
             rerun=rerun,
+            tls=tls,
         )
     except TeleteachError as exc:
         raise _fail(exc) from None
@@ -266,6 +268,7 @@ def experiment(
             "--rerun", help="save: log each run to dashboard.rrd beside its results.json; off."
         ),
     ] = "off",
+    tls: TlsOpt = "",
 ) -> None:
     """Sweep impairment profiles × TDPA × seeds: results.json per run, summary.csv, plots.
     Runs already done in --out are not redone."""
@@ -279,6 +282,8 @@ def experiment(
             raise ConfigError(f"--tdpa must be on, off or both, got {tdpa!r}")
         if rerun not in ("off", "save"):
             raise ConfigError(f"--rerun for an experiment must be save or off, got {rerun!r}")
+        if tls and transport != "zenoh":
+            raise ConfigError("--tls secures a link between processes: use --transport zenoh")
         scn_path = scenario or default_scenario_path()
         rolling = rolling_scenario_or_none(scn_path)
         if rolling is not None:
@@ -291,21 +296,9 @@ def experiment(
         check_reach(scn, t_cfg.start_z_m, t_cfg.safety.reach_fraction, t_cfg.panda)
         runs = sweep(list(netem or ()), tdpa, seeds)
         all_results = run_experiment(
-            scn_path,
-            scn,
-            transport,
-            runs,
-            out,
-            config,
-            t_cfg,
-            s_cfg,
-            list(set_student or ()),
-            list(set_teacher or ()),
-            console,
-            duration,
-            jobs,
-            rerun == "save",
-        )
+            scn_path, scn, transport, runs, out, config, t_cfg, s_cfg, list(set_student or ()),
+            list(set_teacher or ()), console, duration, jobs, rerun == "save", tls,
+        )  # fmt: skip
     except TeleteachError as exc:
         raise _fail(exc) from None
     for results in all_results:

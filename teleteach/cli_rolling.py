@@ -112,11 +112,12 @@ def rolling_demo(scn, scn_path: Path, args: dict) -> None:
 
     session = args.get("session") or f"demo-{uuid.uuid4().hex[:8]}"
     out = args.get("out") or Path("runs") / time.strftime(f"dough-%Y%m%d-%H%M%S-{session[-4:]}")
-    endpoint = args.get("listen") or loopback_endpoint(free_tcp_port())
+    tls = args.get("tls", "")
+    endpoint = args.get("listen") or loopback_endpoint(free_tcp_port(), "tls" if tls else "tcp")
     profile = parse_profile(args["netem"]) if args.get("netem") else None
     results = run_rolling_demo(
         scn_path, scn, session, endpoint, out, args.get("config"), console, args.get("seed", 0),
-        profile,
+        profile, tls,
     )  # fmt: skip
     print_rolling(results, Console())
     Console().print(f"results: {out / 'results.json'}")
@@ -138,8 +139,9 @@ def rolling_experiment(scn, scn_path: Path, args: dict) -> None:
         from common.netutil import free_tcp_port, loopback_endpoint
 
         all_results = []
+        tls = args.get("tls", "")
         for k in range(args["seeds"]):
-            endpoint = loopback_endpoint(free_tcp_port())
+            endpoint = loopback_endpoint(free_tcp_port(), "tls" if tls else "tcp")
             all_results.append(
                 run_rolling_demo(
                     scn_path,
@@ -151,6 +153,7 @@ def rolling_experiment(scn, scn_path: Path, args: dict) -> None:
                     console,
                     k,
                     profile,
+                    tls,
                 )  # fmt: skip
             )
     else:

@@ -58,6 +58,11 @@ def station_command(
     return cmd + list(extra)
 
 
+def tls_arguments(tls: str) -> list[str]:
+    """A station's ``--tls`` arguments (none without a folder)."""
+    return ["--tls", str(tls)] if tls else []
+
+
 def profile_argument(profile: NetemProfile) -> str:
     """The ``--netem`` argument that gives a station ``profile`` (both directions spelt out)."""
     return f"{profile.to_student.to_spec()} | {profile.to_teacher.to_spec()}"
@@ -84,6 +89,7 @@ def run_demo(
     netem: NetemProfile | None = None,
     tdpa: bool | None = None,
     rerun: str = "off",
+    tls: str = "",
 ) -> dict:
     """Start both stations, wait for both, merge their reports into ``out/results.json``.
 
@@ -91,10 +97,11 @@ def run_demo(
     sensor noise and the impairment (``netem``: each station impairs the direction it
     receives); ``tdpa`` switches the passivity controllers of both (None: as configured);
     ``rerun`` is the dashboard mode of both (with ``save:PATH``, each station writes its part
-    and they are merged into PATH, one recording)."""
+    and they are merged into PATH, one recording); ``tls``: the stations' ``--tls`` folder
+    (the default endpoint is then ``tls/``)."""
     out.mkdir(parents=True, exist_ok=True)
     compile_kernels(console)
-    endpoint = listen or loopback_endpoint(free_tcp_port())
+    endpoint = listen or loopback_endpoint(free_tcp_port(), "tls" if tls else "tcp")
     duration = scenario.duration_s if duration is None else duration
     procs: dict[str, subprocess.Popen] = {}
     logs = {role: out / f"{role}.log" for role in ("student", "teacher")}
@@ -104,6 +111,8 @@ def run_demo(
     server = _start_viewer(rerun, console)  # serve: one viewer for both station processes
     station_rerun = f"connect:{server.url}" if server is not None else rerun
     extra = _station_extra(out, netem, seed, station_rerun)
+    for role in extra:
+        extra[role] += tls_arguments(tls)
     try:
         for role in ("student", "teacher"):
             cmd = station_command(

@@ -183,6 +183,7 @@ def run_experiment(
     duration_s: float | None = None,
     jobs: int | None = None,
     rerun: bool = False,
+    tls: str = "",
 ) -> list[dict]:
     """Every run of ``runs`` into ``out/<run>/``; in process ``jobs`` at a time (default: one
     per core), over Zenoh one at a time. Returns every run's results, in ``runs`` order."""
@@ -215,7 +216,7 @@ def run_experiment(
                 rerun,
             )
         else:
-            demo_args = (scenario_path, scenario, config, console, student_sets, teacher_sets)
+            demo_args = (scenario_path, scenario, config, console, student_sets, teacher_sets, tls)
             _run_zenoh(demo_args, runs, dirs, todo, duration, results, bar, task, rerun)
     done = [r for r in results if r is not None]
     _write_sweep(done, out)
@@ -237,7 +238,7 @@ def _run_zenoh(demo_args, runs, dirs, todo, duration, results, bar, task, rerun)
     """The runs ``todo`` over Zenoh, one at a time (two station processes each)."""
     from teleteach.demo import run_demo
 
-    scenario_path, scenario, config, console, student_sets, teacher_sets = demo_args
+    scenario_path, scenario, config, console, student_sets, teacher_sets, tls = demo_args
     for i in todo:
         spec = runs[i]
         results[i] = run_demo(
@@ -256,6 +257,7 @@ def _run_zenoh(demo_args, runs, dirs, todo, duration, results, bar, task, rerun)
             netem=spec.profile,
             tdpa=spec.tdpa,
             rerun=f"save:{dirs[i] / 'dashboard.rrd'}" if rerun else "off",
+            tls=tls,
         )
         bar.update(task, advance=duration)
 

@@ -41,16 +41,19 @@ def run_rolling_demo(
     console: Console,
     seed: int = 0,
     netem: NetemProfile | None = None,
+    tls: str = "",
 ) -> dict:
-    """The two rolling stations as processes on loopback; their reports merged."""
-    from teleteach.demo import profile_argument
+    """The two rolling stations as processes on loopback; their reports merged (``tls``: the
+    stations' ``--tls`` folder)."""
+    from teleteach.demo import profile_argument, tls_arguments
 
     out.mkdir(parents=True, exist_ok=True)
     compile_kernels(console)
     console.print(f"demo: rolling scenario {scn.name}, session {session}, student on {endpoint}")
     logs = {role: out / f"{role}.log" for role in ("student", "teacher")}
     sets = {"student": [f"arm.seed={seed}"], "teacher": []}
-    extra = {"student": ["--skills", str(out / "skills")], "teacher": []}
+    extra = {"student": ["--skills", str(out / "skills"), *tls_arguments(tls)]}
+    extra["teacher"] = tls_arguments(tls)
     if netem is not None and not netem.is_null:
         for role in extra:
             extra[role] += ["--netem", profile_argument(netem), "--netem-seed", str(seed)]
