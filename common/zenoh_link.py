@@ -151,6 +151,10 @@ def _insert_tls(zcfg: zenoh.Config, tls: str, role: str | None, session: str | N
     ``session`` (only the CA's certificates connect; the SAN of a listener is checked)."""
     if not role or not session:
         raise ConfigError(f"zenoh.tls = {tls!r}: a TLS session needs its role and session name")
+    try:
+        acl = access_control(role, session)
+    except ValueError as e:
+        raise ConfigError(f"zenoh.tls = {tls!r}: {e}") from None
     f = _tls_files(tls, role)
     link = {
         "root_ca_certificate": f["ca"],
@@ -164,10 +168,6 @@ def _insert_tls(zcfg: zenoh.Config, tls: str, role: str | None, session: str | N
     }
     for key, value in link.items():
         zcfg.insert_json5(f"transport/link/tls/{key}", json.dumps(value))
-    try:
-        acl = access_control(role, session)
-    except ValueError as e:
-        raise ConfigError(f"zenoh.tls = {tls!r}: {e}") from None
     zcfg.insert_json5("access_control", json.dumps(acl))
 
 
