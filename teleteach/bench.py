@@ -231,6 +231,7 @@ def bench_steps(
     """The benchmarks ``run_bench`` runs, in order: (name, what runs it). ``quick`` shortens
     each (for tests); the quick rolling scenario is its first 2 s."""
     from teleteach.bench_learner import learner_quality, learner_tick_us
+    from teleteach.bench_link import hmac_seal_open_us, tls_rtt_over_tcp
     from teleteach.bench_rolling import (
         dough_us,
         kalman_us,
@@ -255,6 +256,8 @@ def bench_steps(
         ("dashboard", lambda: dashboard_tick_ratio(scenario, 1.0 if quick else 5.0)),
         ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
         ("tdpa_us_per_message", lambda: tdpa_us_per_message(2000 if quick else 20_000)),
+        ("hmac_seal_open_us", lambda: hmac_seal_open_us(2000 if quick else 20_000)),
+        ("tls_rtt_over_tcp", lambda: tls_rtt_over_tcp(200 if quick else 2000)),
         ("sweep", lambda: sweep_throughput(scenario, scenario_path, 1.0 if quick else 30.0)),
         ("rolling_scenario", lambda: rolling_scenario(2.0 if quick else None)),
     ]

@@ -30,18 +30,21 @@ def _stats(samples_us) -> dict:
 
 
 def rtt(n: int = 2000) -> dict:
-    """Round trip of the project's message path (encode → Zenoh → echo → decode + validate)
-    against a bare Zenoh ping-pong of the same payload size, same QoS, same run."""
+    """Round trip of the project's message path (encode, seal → Zenoh → echo → open, decode +
+    validate) against a bare Zenoh ping-pong of the same payload size, same QoS, same run."""
+    from common.linkauth import Opener, Sealer, direction_key
     from teleteach.zenoh_echo import measure_rtt
 
     limits = MessageLimits(max_age_s=None)
     receiver = Receiver("teacher", limits)
     x = np.array([0.45, 0.01, 0.2])
+    key = direction_key(None, "bench", "teacher")
+    sealer, opener = Sealer(key), Opener(key)
 
     seq = itertools.count()
 
     def make(_: int) -> bytes:  # a fresh, valid message each round trip
-        return encode(TeacherState(next(seq), time.time(), x, x, x))
+        return sealer.seal(encode(TeacherState(next(seq), time.time(), x, x, x)))
 
     payload = make(0)
     bare, project = [], []
@@ -57,7 +60,7 @@ def rtt(n: int = 2000) -> dict:
                     n // 4,
                     100,
                     encode=make,
-                    decode=lambda b: receiver.accept(b, time.time()),
+                    decode=lambda b: receiver.accept(opener.open(b), time.time()),
                 )
             )
     p, b = _stats(np.concatenate(project)), _stats(np.concatenate(bare))

@@ -45,8 +45,22 @@ def print_bench(b: dict, console: Console) -> None:
         "",
     )
     _overhead_rows(table, b)
+    _link_rows(table, b)
     _rolling_rows(table, b)
     console.print(table)
+
+
+def _link_rows(table: Table, b: dict) -> None:
+    """The link security's figures, where the bench ran them."""
+    if "hmac_seal_open_us" in b:
+        mac = b["hmac_seal_open_us"]
+        table.add_row("frame HMAC seal / open per message (µs)", f"{mac['seal']:.1f} / "
+                      f"{mac['open']:.1f}", "")  # fmt: skip
+    if "tls_rtt_over_tcp" in b:
+        tls = b["tls_rtt_over_tcp"]
+        _stats_row(table, "Zenoh RTT over mutual TLS + ACL (µs)", tls["tls"], digits=0)
+        _stats_row(table, "Zenoh RTT over TCP, same run (µs)", tls["tcp"], digits=0)
+        table.add_row("RTT ratio TLS / TCP", f"{tls['ratio']:.2f}", "")
 
 
 def _rolling_rows(table: Table, b: dict) -> None:

@@ -1,7 +1,7 @@
 """A tiny Zenoh echo peer for tests and the round-trip benchmark.
 
     python -m teleteach.zenoh_echo (--listen EP | --connect EP) --sub KEY --pub KEY
-                                   [--alive KEY] [--raw]
+                                   [--alive KEY] [--raw] [--tls DIR --session S]
 
 It republishes every payload received on ``--sub`` unchanged on ``--pub`` (from the subscriber's
 callback: a put that drops on congestion does not block). It holds a liveliness token on
@@ -10,7 +10,8 @@ callback: a put that drops on congestion does not block). It holds a liveliness 
 publishing a station's state key looks like that station to a :class:`ZenohTransport`.
 It prints one line ``ready`` once its subscriber, publisher and token are declared, then runs
 until SIGTERM, SIGINT or the end of its stdin (so keep its stdin a pipe). ``--raw`` publishes
-with zenoh's default QoS (priority ``data``, not express) instead of the project's.
+with zenoh's default QoS (priority ``data``, not express) instead of the project's. ``--tls``
+gives it the student's certificate and access control in session ``--session``.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.errors import TransportError
+from common.errors import TeleteachError, TransportError
 from common.transport import alive_key, state_key
 from common.zenoh_link import (
     FifoReceiver,
@@ -55,10 +56,13 @@ def qos(cfg: ZenohConfig, raw: bool) -> ZenohConfig:
     return replace(cfg, priority="data", express=False) if raw else cfg
 
 
-def run_echo(cfg: ZenohConfig, sub_key: str, pub_key: str, alive: str) -> None:
-    """Echo ``sub_key`` onto ``pub_key`` until SIGTERM, SIGINT or the end of stdin."""
+def run_echo(
+    cfg: ZenohConfig, sub_key: str, pub_key: str, alive: str, session_name: str | None = None
+) -> None:
+    """Echo ``sub_key`` onto ``pub_key`` until SIGTERM, SIGINT or the end of stdin (with
+    ``cfg.tls``, as the student of ``session_name``)."""
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
-    session = open_session(cfg)
+    session = open_session(cfg, "student", session_name)
     sub = None
     try:
         pub = declare_publisher(session, pub_key, cfg)
@@ -140,23 +144,28 @@ def measure_rtt(
     decode: Callable[[bytes], object] | None = None,
     raw: bool = False,
     timeout_s: float = 5.0,
+    tls: str = "",
 ) -> np.ndarray:
     """Round-trip times (µs) of ``n`` ping-pongs with an echo process listening on the endpoint.
 
     Each round trip encodes (``encode(i)``, or takes ``payload``), sends, blocks on the reply and
     applies ``decode`` to it, all inside the timed span; ``warmup`` round trips run first and are
     dropped. A reply that is not the message just sent (a stale probe) is skipped. A watchdog
-    closes the session if no reply comes for ``timeout_s``, so this never hangs.
+    closes the session if no reply comes for ``timeout_s``, so this never hangs. With ``tls``
+    (a ``teleteach certs`` folder; a ``tls/`` endpoint), this end is the teacher, the echo the
+    student, each with its certificate and access control.
     """
     if n < 1 or warmup < 0:
         raise ValueError(f"need n >= 1 and warmup >= 0, got n={n}, warmup={warmup}")
     session_name = f"rtt{os.getpid()}"
     ping, pong = state_key(session_name, "teacher"), state_key(session_name, "student")
     args = ["--listen", endpoint_listen, "--sub", ping, "--pub", pong] + (["--raw"] if raw else [])
-    cfg = qos(ZenohConfig(connect=(endpoint_listen,)), raw)
+    if tls:
+        args += ["--tls", tls, "--session", session_name]
+    cfg = qos(ZenohConfig(connect=(endpoint_listen,), tls=tls), raw)
     samples_us = np.empty(n)
     with EchoProcess(args):
-        session = open_session(cfg)
+        session = open_session(cfg, "teacher", session_name)
         last_progress = [time.monotonic()]
         done = threading.Event()
 
@@ -221,14 +230,17 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--pub", required=True, help="key expression to echo onto")
     p.add_argument("--alive", help="liveliness token key (default: the pub key's sibling 'alive')")
     p.add_argument("--raw", action="store_true", help="zenoh's default QoS, not the project's")
+    p.add_argument("--tls", default="", help="teleteach certs folder: the student's TLS and ACL")
+    p.add_argument("--session", help="session name of the access control (with --tls)")
     a = p.parse_args(argv)
     try:
-        cfg = qos(ZenohConfig(listen=tuple(a.listen), connect=tuple(a.connect)), a.raw)
+        cfg = ZenohConfig(listen=tuple(a.listen), connect=tuple(a.connect), tls=a.tls)
+        cfg = qos(cfg, a.raw)
     except ValueError as e:
         p.error(str(e))
     try:
-        run_echo(cfg, a.sub, a.pub, a.alive or sibling_alive_key(a.pub))
-    except TransportError as e:
+        run_echo(cfg, a.sub, a.pub, a.alive or sibling_alive_key(a.pub), a.session)
+    except TeleteachError as e:
         sys.exit(f"zenoh_echo: {e}")
 
 
