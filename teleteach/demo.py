@@ -310,6 +310,9 @@ def print_summary(results: dict, console: Console) -> None:
         f"{net['lost']} / {net['rejected']} / {net['duplicates']} / {net['late']}",
     )
     table.add_row(
+        "frames auth failed / replayed", f"{net.get('auth_failed', 0)} / {net.get('replayed', 0)}"
+    )
+    table.add_row(
         "one-way delay mean / p99",
         f"{fmt(net['mean_delay_ms'], ' ms')} / {fmt(net['p99_delay_ms'], ' ms')}",
     )
