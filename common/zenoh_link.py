@@ -151,6 +151,8 @@ def _insert_tls(zcfg: zenoh.Config, tls: str, role: str | None, session: str | N
     ``session`` (only the CA's certificates connect; the SAN of a listener is checked)."""
     if not role or not session:
         raise ConfigError(f"zenoh.tls = {tls!r}: a TLS session needs its role and session name")
+    if not _KEY_CHUNK.match(session):  # the access control's keys are built from it
+        raise ConfigError(f"zenoh.tls: session name {session!r} must be one key chunk")
     try:
         acl = access_control(role, session)
     except ValueError as e:

@@ -163,3 +163,5 @@ def test_tls_needs_the_role_and_session(pki):
         to_zenoh_config(cfg)
     with pytest.raises(ConfigError, match="role must be one of"):
         to_zenoh_config(cfg, "mallory", "s1")
+    with pytest.raises(ConfigError, match="one key chunk"):
+        to_zenoh_config(cfg, "student", "s1/*")  # would widen the access control's keys
