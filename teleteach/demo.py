@@ -110,22 +110,13 @@ def run_demo(
     sets = _station_sets(seed, student_sets, teacher_sets, tdpa)
     server = _start_viewer(rerun, console)  # serve: one viewer for both station processes
     station_rerun = f"connect:{server.url}" if server is not None else rerun
-    extra = _station_extra(out, netem, seed, station_rerun)
-    for role in extra:
-        extra[role] += tls_arguments(tls)
+    extra = _station_extra(out, netem, seed, station_rerun, tls)
     try:
         for role in ("student", "teacher"):
             cmd = station_command(
-                role,
-                session,
-                endpoint,
-                duration,
-                out,
-                scenario_path,
-                config,
-                sets[role],
+                role, session, endpoint, duration, out, scenario_path, config, sets[role],
                 extra[role],
-            )
+            )  # fmt: skip
             procs[role] = _start_station(cmd, logs[role])
         _wait(procs, logs, console, duration if progress else None)
     finally:
@@ -157,16 +148,17 @@ def _station_sets(
 
 
 def _station_extra(
-    out: Path, netem: NetemProfile | None, seed: int, station_rerun: str
+    out: Path, netem: NetemProfile | None, seed: int, station_rerun: str, tls: str = ""
 ) -> dict[str, list[str]]:
-    """Each station's further arguments: the skill library, the impairment, the dashboard."""
+    """Each station's further arguments: the skill library, the impairment, the dashboard,
+    the ``--tls`` folder."""
     # the student names the skills it saves after the scenario the teacher runs
     extra = {"student": ["--skills", str(out / "skills")], "teacher": []}
     if netem is not None and not netem.is_null:
         for role in extra:
             extra[role] += ["--netem", profile_argument(netem), "--netem-seed", str(seed)]
     for role in extra:
-        extra[role] += ["--rerun", station_rerun]
+        extra[role] += ["--rerun", station_rerun, *tls_arguments(tls)]
     return extra
 
 

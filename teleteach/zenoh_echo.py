@@ -160,8 +160,7 @@ def measure_rtt(
     session_name = f"rtt{os.getpid()}"
     ping, pong = state_key(session_name, "teacher"), state_key(session_name, "student")
     args = ["--listen", endpoint_listen, "--sub", ping, "--pub", pong] + (["--raw"] if raw else [])
-    if tls:
-        args += ["--tls", tls, "--session", session_name]
+    args += ["--tls", tls, "--session", session_name] if tls else []
     cfg = qos(ZenohConfig(connect=(endpoint_listen,), tls=tls), raw)
     samples_us = np.empty(n)
     with EchoProcess(args):
