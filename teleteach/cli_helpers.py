@@ -58,10 +58,10 @@ def _run_station(
         write_station_outputs,
     )
 
+    zcfg = _zenoh_config(config, listen, connect, tls)  # checked before anything starts
     logging.basicConfig(level=logging.INFO, format=f"{role}: %(message)s", stream=sys.stderr)
     stop = StopFlag()
     stop.install()
-    zcfg = _zenoh_config(config, listen, connect, tls)
     loop_cfg = _loop_config(config)
     dash_cfg = _dashboard(rerun, config)
     transport = ZenohTransport(role, session, zcfg)

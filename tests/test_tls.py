@@ -13,11 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from common.errors import ConfigError
 from common.netutil import free_tcp_port, loopback_endpoint
 from common.pki import PkiConfig, load_ca, make_leaf, write_leaf, write_pki
 from common.zenoh_link import ZenohConfig, ZenohTransport, to_zenoh_config
+from teleteach.cli import app
 from teleteach.demo import station_command
 
 REPO = Path(__file__).resolve().parent.parent
@@ -131,13 +133,14 @@ def test_tls_stations_run_and_a_forger_with_a_valid_certificate_gets_nothing(pki
     assert got["recorder"]["read"] > 100  # the recorder may read (and only read)
 
 
-@pytest.mark.integration
-def test_a_tcp_endpoint_with_tls_exits_2_naming_it(pki, tmp_path):
+@pytest.mark.parametrize("role", ["student", "teacher"])
+def test_a_tcp_endpoint_with_tls_exits_2_naming_it(pki, role):
     endpoint = loopback_endpoint(free_tcp_port())
-    cmd = [sys.executable, "-m", "teleteach", "student", "--listen", endpoint, "--tls", str(pki)]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=REPO)
-    assert done.returncode == 2, done.stderr
-    assert endpoint in done.stderr and "tls/" in done.stderr
+    flag = "--listen" if role == "student" else "--connect"
+    result = CliRunner().invoke(app, [role, flag, endpoint, "--tls", str(pki)])
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert f"{endpoint!r} is not a tls/ endpoint" in text
 
 
 def test_tls_refuses_plain_endpoints_and_multicast(pki):
