@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from common.linkauth import OVERHEAD, Opener, Sealer, direction_key
-from common.messages import TeacherState, encode
+from common.messages import MessageLimits, TeacherState, encode
 from common.netutil import free_tcp_port, loopback_endpoint
 from common.pki import PkiConfig, write_pki
+from common.receiver import Receiver
 from teleteach.runtime import realtime_os
 
 
@@ -25,26 +26,31 @@ def _payloads(n: int) -> list[bytes]:
 
 def hmac_seal_open_us(n: int = 20_000, batches: int = 5) -> dict:
     """µs per message to seal and to open (tag check and replay state) a real TeacherState
-    payload: the median over ``batches`` batches of ``n`` messages each."""
+    payload, and to decode and validate it (``Receiver.accept``), in the same batches: the
+    median over ``batches`` batches of ``n`` messages each; ``ratio``: seal + open over
+    decode + validate."""
     key = direction_key(secrets.token_bytes(32), "bench", "teacher")
     payloads = _payloads(n)
-    seal_us, open_us = [], []
+    times: dict[str, list[float]] = {"seal": [], "open": [], "decode_validate": []}
     clock = time.perf_counter
     for _ in range(batches):
         sealer, opener = Sealer(key), Opener(key)
+        receiver = Receiver("teacher", MessageLimits(max_age_s=None))
         t0 = clock()
         frames = [sealer.seal(p) for p in payloads]
         t1 = clock()
-        for f in frames:
-            opener.open(f)
+        opened = [opener.open(f) for f in frames]
         t2 = clock()
-        seal_us.append(1e6 * (t1 - t0) / n)
-        open_us.append(1e6 * (t2 - t1) / n)
-    seal, opened = float(np.median(seal_us)), float(np.median(open_us))
+        for i, p in enumerate(opened):
+            receiver.accept(p, 1e-3 * i)
+        t3 = clock()
+        for name, dt in (("seal", t1 - t0), ("open", t2 - t1), ("decode_validate", t3 - t2)):
+            times[name].append(1e6 * dt / n)
+    out = {name: float(np.median(v)) for name, v in times.items()}
     return {
-        "seal": seal,
-        "open": opened,
-        "total": seal + opened,
+        **out,
+        "total": out["seal"] + out["open"],
+        "ratio": (out["seal"] + out["open"]) / out["decode_validate"],
         "overhead_bytes": OVERHEAD,
         "payload_bytes": len(payloads[0]),
     }

@@ -42,7 +42,7 @@ def test_bench_reports_its_figures():
     assert b["netem_us_per_message"] > 0 and b["netem_vs_decode"]["ratio"] > 0
     assert b["tdpa_us_per_message"] > 0
     mac = b["hmac_seal_open_us"]
-    assert mac["seal"] > 0 and mac["open"] > 0 and mac["overhead_bytes"] == 33
+    assert mac["seal"] > 0 and mac["open"] > 0 and mac["ratio"] > 0 and mac["overhead_bytes"] == 33
     tls = b["tls_rtt_over_tcp"]
     assert tls["ratio"] > 0 and tls["tls"]["median"] > 0 and tls["tcp"]["median"] > 0
     assert b["dashboard_tick_ratio"] > 0  # the bench reports logging on / off
