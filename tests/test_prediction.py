@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.linkauth import LinkAuth
 from common.liveliness import LinkConfig
 from common.messages import MessageLimits, TeacherState, encode
 from common.station_base import ACCEL_MAX, PeerLink
@@ -24,6 +25,7 @@ class _Peer:
         self.t = 0.0
         self.bus = InprocBus()
         self.sender = self.bus.end("teacher")
+        self.seal = LinkAuth("teacher", "student", self.bus.session, None).sealer.seal
         impairment = Impairment(parse_spec(spec), 0)
         self.link = PeerLink(
             "student",
@@ -38,7 +40,7 @@ class _Peer:
 
     def step(self, x: np.ndarray, xd: np.ndarray) -> None:
         msg = TeacherState(self.seq, self.t, x, xd, np.zeros(3))
-        self.sender.publish(encode(msg))
+        self.sender.publish(self.seal(encode(msg)))
         self.seq += 1
         self.bus.flush()
         self.t += DT
