@@ -23,6 +23,7 @@ import hashlib
 import hmac
 import secrets
 import struct
+from collections import deque
 
 from cryptography.hazmat.primitives import hashes
 from cryptography.hazmat.primitives.kdf.hkdf import HKDF
@@ -35,6 +36,7 @@ TAG_BYTES = 16
 OVERHEAD = HEADER.size + TAG_BYTES  # bytes a frame adds to its payload (33)
 NO_KEY = bytes(32)  # the master key of a session without session.key: not a secret
 AUTH_REJECTIONS = ("auth_failed", "replayed")
+RETIRED_MAX = 1024  # epochs remembered as ended (a bound on memory, not on restarts)
 _U64 = 1 << 64
 
 
@@ -80,6 +82,7 @@ class Opener:
         self.epoch: int | None = None
         self.last = -1  # counter of the last frame opened in the current epoch
         self.retired: set[int] = set()
+        self._retired_order: deque[int] = deque()
 
     def open(self, frame: bytes) -> bytes:
         """The payload of ``frame``, verified and fresh; raises :class:`MessageError`."""
@@ -102,10 +105,16 @@ class Opener:
             raise MessageError("replayed", f"epoch {epoch:#x} ended (the sender restarted)")
         else:  # a sender never seen, or the current one restarted
             if self.epoch is not None:
-                self.retired.add(self.epoch)
+                self._retire(self.epoch)
             self.epoch = epoch
         self.last = counter
         return body[HEADER.size :]
+
+    def _retire(self, epoch: int) -> None:
+        self.retired.add(epoch)
+        self._retired_order.append(epoch)
+        if len(self._retired_order) > RETIRED_MAX:
+            self.retired.discard(self._retired_order.popleft())
 
 
 def payload_of(frame: bytes) -> bytes:

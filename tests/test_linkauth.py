@@ -12,7 +12,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from common.errors import MessageError
-from common.linkauth import OVERHEAD, LinkAuth, Opener, Sealer, direction_key, payload_of
+from common.linkauth import (
+    OVERHEAD,
+    RETIRED_MAX,
+    LinkAuth,
+    Opener,
+    Sealer,
+    direction_key,
+    payload_of,
+)
 from common.liveliness import LinkConfig
 from common.messages import MessageLimits, TeacherState, encode
 from common.station_base import PeerLink
@@ -170,3 +178,15 @@ def test_a_replay_after_the_peer_was_lost_is_still_refused():
     bus._boxes["student"].extend(frames[-10:])
     link.poll()
     assert not link.present and link.stats()["replayed"] == 10 and link.receiver.accepted == 50
+
+
+def test_the_retired_epochs_are_bounded_and_the_newest_are_kept():
+    key = teacher_key()
+    opener = Opener(key)
+    runs = [Sealer(key, epoch=e) for e in range(RETIRED_MAX + 10)]
+    firsts = [s.seal(b"x") for s in runs]
+    for frame in firsts:
+        opener.open(frame)
+    assert len(opener.retired) == RETIRED_MAX
+    assert rejected(opener, runs[-2].seal(b"y")) == "replayed"  # a recent run: still ended
+    assert opener.open(runs[0].seal(b"z")) == b"z"  # forgotten: taken as a new epoch
