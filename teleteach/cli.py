@@ -17,6 +17,7 @@ from common.scenario import default_scenario_path, load_scenario, scenario_namer
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
 from teleteach.cli_helpers import _dashboard, _fail, _impairment, _run_station, _tdpa_sets, console
+from teleteach.cli_link import certs
 from teleteach.cli_options import (
     ConfigOpt,
     ConnectOpt,
@@ -32,6 +33,7 @@ from teleteach.cli_options import (
     SkillOpt,
     SkillsDirOpt,
     TdpaOpt,
+    TlsOpt,
     WaitOpt,
 )
 from teleteach.cli_rolling import (
@@ -69,6 +71,7 @@ def student(
     netem_seed: NetemSeedOpt = 0,
     tdpa: TdpaOpt = None,
     rerun: RerunOpt = "off",
+    tls: TlsOpt = "",
 ) -> None:
     """Run the student station (the robot on the table) in real time over Zenoh."""
     from student_station.skill_file import SkillLibrary, load_skill
@@ -99,17 +102,9 @@ def student(
 
         try:
             _run_station(
-                "student",
-                build,
-                session,
-                config,
-                connect,
-                listen,
-                duration,
-                out,
-                wait_peer,
-                rerun,
-            )
+                "student", build, session, config, connect, listen, duration, out, wait_peer,
+                rerun, tls,
+            )  # fmt: skip
         finally:
             if library is not None:
                 for path in library.flush():
@@ -133,6 +128,7 @@ def teacher(
     netem_seed: NetemSeedOpt = 0,
     tdpa: TdpaOpt = None,
     rerun: RerunOpt = "off",
+    tls: TlsOpt = "",
 ) -> None:
     """Run the teacher station (the scripted operator on the teacher robot) in real time."""
     from teacher_station.station import TeacherStation
@@ -152,8 +148,9 @@ def teacher(
             return station, scn.duration_s
 
         _run_station(
-            "teacher", build, session, config, connect, listen, duration, out, wait_peer, rerun
-        )
+            "teacher", build, session, config, connect, listen, duration, out, wait_peer, rerun,
+            tls,
+        )  # fmt: skip
     except TeleteachError as exc:
         raise _fail(exc) from None
 
@@ -185,6 +182,7 @@ def demo(
             "(default: save:<out>/dashboard.rrd).",
         ),
     ] = None,
+    tls: TlsOpt = "",
 ) -> None:
     """Run both stations as two processes over Zenoh on loopback and summarise the run."""
     from netem.profile import parse_profile
@@ -219,6 +217,7 @@ def demo(
             netem=profile,
             tdpa=None if tdpa is None else tdpa == "on",
             rerun=rerun,
+            tls=tls,
         )
     except TeleteachError as exc:
         raise _fail(exc) from None
@@ -269,6 +268,7 @@ def experiment(
             "--rerun", help="save: log each run to dashboard.rrd beside its results.json; off."
         ),
     ] = "off",
+    tls: TlsOpt = "",
 ) -> None:
     """Sweep impairment profiles × TDPA × seeds: results.json per run, summary.csv, plots.
     Runs already done in --out are not redone."""
@@ -282,6 +282,8 @@ def experiment(
             raise ConfigError(f"--tdpa must be on, off or both, got {tdpa!r}")
         if rerun not in ("off", "save"):
             raise ConfigError(f"--rerun for an experiment must be save or off, got {rerun!r}")
+        if tls and transport != "zenoh":
+            raise ConfigError("--tls secures a link between processes: use --transport zenoh")
         scn_path = scenario or default_scenario_path()
         rolling = rolling_scenario_or_none(scn_path)
         if rolling is not None:
@@ -294,21 +296,9 @@ def experiment(
         check_reach(scn, t_cfg.start_z_m, t_cfg.safety.reach_fraction, t_cfg.panda)
         runs = sweep(list(netem or ()), tdpa, seeds)
         all_results = run_experiment(
-            scn_path,
-            scn,
-            transport,
-            runs,
-            out,
-            config,
-            t_cfg,
-            s_cfg,
-            list(set_student or ()),
-            list(set_teacher or ()),
-            console,
-            duration,
-            jobs,
-            rerun == "save",
-        )
+            scn_path, scn, transport, runs, out, config, t_cfg, s_cfg, list(set_student or ()),
+            list(set_teacher or ()), console, duration, jobs, rerun == "save", tls,
+        )  # fmt: skip
     except TeleteachError as exc:
         raise _fail(exc) from None
     for results in all_results:
@@ -389,6 +379,7 @@ def bench(
 
 
 app.command("roll-eval")(roll_eval)
+app.command()(certs)
 
 
 def main() -> None:  # pragma: no cover - console entry point

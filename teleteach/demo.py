@@ -58,6 +58,11 @@ def station_command(
     return cmd + list(extra)
 
 
+def tls_arguments(tls: str) -> list[str]:
+    """A station's ``--tls`` arguments (none without a folder)."""
+    return ["--tls", str(tls)] if tls else []
+
+
 def profile_argument(profile: NetemProfile) -> str:
     """The ``--netem`` argument that gives a station ``profile`` (both directions spelt out)."""
     return f"{profile.to_student.to_spec()} | {profile.to_teacher.to_spec()}"
@@ -84,6 +89,7 @@ def run_demo(
     netem: NetemProfile | None = None,
     tdpa: bool | None = None,
     rerun: str = "off",
+    tls: str = "",
 ) -> dict:
     """Start both stations, wait for both, merge their reports into ``out/results.json``.
 
@@ -91,10 +97,11 @@ def run_demo(
     sensor noise and the impairment (``netem``: each station impairs the direction it
     receives); ``tdpa`` switches the passivity controllers of both (None: as configured);
     ``rerun`` is the dashboard mode of both (with ``save:PATH``, each station writes its part
-    and they are merged into PATH, one recording)."""
+    and they are merged into PATH, one recording); ``tls``: the stations' ``--tls`` folder
+    (the default endpoint is then ``tls/``)."""
     out.mkdir(parents=True, exist_ok=True)
     compile_kernels(console)
-    endpoint = listen or loopback_endpoint(free_tcp_port())
+    endpoint = listen or loopback_endpoint(free_tcp_port(), "tls" if tls else "tcp")
     duration = scenario.duration_s if duration is None else duration
     procs: dict[str, subprocess.Popen] = {}
     logs = {role: out / f"{role}.log" for role in ("student", "teacher")}
@@ -103,20 +110,13 @@ def run_demo(
     sets = _station_sets(seed, student_sets, teacher_sets, tdpa)
     server = _start_viewer(rerun, console)  # serve: one viewer for both station processes
     station_rerun = f"connect:{server.url}" if server is not None else rerun
-    extra = _station_extra(out, netem, seed, station_rerun)
+    extra = _station_extra(out, netem, seed, station_rerun, tls)
     try:
         for role in ("student", "teacher"):
             cmd = station_command(
-                role,
-                session,
-                endpoint,
-                duration,
-                out,
-                scenario_path,
-                config,
-                sets[role],
+                role, session, endpoint, duration, out, scenario_path, config, sets[role],
                 extra[role],
-            )
+            )  # fmt: skip
             procs[role] = _start_station(cmd, logs[role])
         _wait(procs, logs, console, duration if progress else None)
     finally:
@@ -148,16 +148,17 @@ def _station_sets(
 
 
 def _station_extra(
-    out: Path, netem: NetemProfile | None, seed: int, station_rerun: str
+    out: Path, netem: NetemProfile | None, seed: int, station_rerun: str, tls: str = ""
 ) -> dict[str, list[str]]:
-    """Each station's further arguments: the skill library, the impairment, the dashboard."""
+    """Each station's further arguments: the skill library, the impairment, the dashboard,
+    the ``--tls`` folder."""
     # the student names the skills it saves after the scenario the teacher runs
     extra = {"student": ["--skills", str(out / "skills")], "teacher": []}
     if netem is not None and not netem.is_null:
         for role in extra:
             extra[role] += ["--netem", profile_argument(netem), "--netem-seed", str(seed)]
     for role in extra:
-        extra[role] += ["--rerun", station_rerun]
+        extra[role] += ["--rerun", station_rerun, *tls_arguments(tls)]
     return extra
 
 
@@ -299,6 +300,9 @@ def print_summary(results: dict, console: Console) -> None:
     table.add_row(
         "lost / rejected / dup / late",
         f"{net['lost']} / {net['rejected']} / {net['duplicates']} / {net['late']}",
+    )
+    table.add_row(
+        "frames auth failed / replayed", f"{net.get('auth_failed', 0)} / {net.get('replayed', 0)}"
     )
     table.add_row(
         "one-way delay mean / p99",
