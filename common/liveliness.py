@@ -18,6 +18,10 @@ class LinkConfig:
     # for at most this long (tick quantisation and scheduling jitter of a fast link; never a
     # long delay).
     foh_max_ms: float = 5.0
+    # A message that waited longer than this beyond the link's usual delay (a stalled receiver's
+    # queue, a partition's TCP backlog) is dropped as backlog, never acted upon. None: the peer
+    # timeout, as a message that late belongs to a time the peer already counted as gone.
+    act_on_age_ms: float | None = None
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.peer_timeout_ms <= 60_000.0:
@@ -28,6 +32,15 @@ class LinkConfig:
             raise ValueError(f"foh_max_ms must be in [0, 20] ms, got {self.foh_max_ms}")
         if not 0.0 <= self.resume_ramp_s <= 10.0:
             raise ValueError(f"resume_ramp_s must be in [0, 10] s, got {self.resume_ramp_s}")
+        act = self.act_on_age_ms
+        if act is not None and not (isinstance(act, int | float) and 1.0 <= act <= 60_000.0):
+            raise ValueError(f"act_on_age_ms must be in [1, 60000] ms or unset, got {act!r}")
+
+    @property
+    def act_on_age_s(self) -> float:
+        """The act-on age in s (the peer timeout unless set)."""
+        ms = self.peer_timeout_ms if self.act_on_age_ms is None else self.act_on_age_ms
+        return 1e-3 * ms
 
 
 @dataclass

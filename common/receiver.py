@@ -2,7 +2,9 @@
 
 :class:`Receiver` decodes each payload with :func:`common.messages.decode`, then checks its
 sequence and age, counts rejections by kind and keeps one-way delay statistics
-(:class:`DelayHistogram`).
+(:class:`DelayHistogram`). A message older than ``max_age_s`` is ``stale``; one that waited
+more than the act-on age beyond the link's usual delay (:mod:`common.backlog`) is ``backlog``:
+both are dropped, never acted upon.
 """
 
 from __future__ import annotations
@@ -12,11 +14,12 @@ import math
 
 import numpy as np
 
+from common.backlog import BacklogFilter
 from common.errors import MessageError
 from common.messages import CONTENT_REJECTIONS, KINDS, Message, MessageLimits, decode
 
 #: Every rejection kind a :class:`Receiver` counts.
-REJECTIONS = (*CONTENT_REJECTIONS, "duplicate", "out_of_order", "stale")
+REJECTIONS = (*CONTENT_REJECTIONS, "duplicate", "out_of_order", "stale", "backlog")
 
 _log = logging.getLogger("teleteach.messages")
 
@@ -67,9 +70,15 @@ class DelayHistogram:
 
 
 class Receiver:
-    """Validates one peer's stream: decode, then monotonic ``seq``, then age; counts rejections."""
+    """Validates one peer's stream: decode, then monotonic ``seq``, then age; counts rejections.
 
-    def __init__(self, expect: str, limits: MessageLimits) -> None:
+    ``act_on_age_s`` (None: no backlog check) is how much older than the usual delay a message
+    may be and still be acted upon.
+    """
+
+    def __init__(
+        self, expect: str, limits: MessageLimits, act_on_age_s: float | None = None
+    ) -> None:
         if expect not in KINDS:
             raise ValueError(f"expect must be one of {KINDS}, got {expect!r}")
         self.expect = expect
@@ -80,12 +89,14 @@ class Receiver:
         self.delays = DelayHistogram()
         self._last_seq: int | None = None
         self._warned: set[str] = set()
+        self.backlog = None if act_on_age_s is None else BacklogFilter(act_on_age_s)
 
     def accept(self, payload: bytes, now: float) -> Message | None:
         """The validated message, or None if rejected (counted). ``now``: receiver time, s."""
         try:
             msg = decode(payload, self.expect, self.limits)
             self._check_stream(msg, now)
+            self._check_backlog(msg, now)
         except MessageError as err:
             self._reject(err)
             return None
@@ -112,6 +123,15 @@ class Receiver:
                 "out_of_range",
                 f"t = {msg.t!r} is {-age:.3f} s ahead of receiver "
                 f"time {now!r} (max_future_s={self.limits.max_future_s})",
+            )
+
+    def _check_backlog(self, msg: Message, now: float) -> None:
+        backlog = self.backlog
+        if backlog is not None and backlog.is_backlog(now - msg.t, now):
+            raise MessageError(
+                "backlog",
+                f"t = {msg.t!r} is {now - msg.t:.3f} s old at receiver time {now!r}, more than "
+                f"act_on_age_s={backlog.act_on_s} beyond the usual {backlog.usual_s:.3f} s",
             )
 
     def _reject(self, err: MessageError) -> None:
@@ -165,6 +185,7 @@ class Receiver:
             "duplicates": self.duplicates,
             "reordered": self.reordered,
             "late": self.late,
+            "backlog": self.counts["backlog"],
             **self.delay_stats(),
             "counts": dict(self.counts),
         }

@@ -59,7 +59,7 @@ class PeerLink:
         self.cfg = link
         self.clock = clock
         # the peer's message kind: "student"/"teacher", "rolling_…" for the rolling stations
-        self.receiver = Receiver(protocol + peer_of(role), limits)
+        self.receiver = Receiver(protocol + peer_of(role), limits, link.act_on_age_s)
         self.monitor = PeerMonitor(1e-3 * link.peer_timeout_ms)
         self.last: Message | None = None
         self.previous: Message | None = None

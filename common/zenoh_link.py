@@ -20,7 +20,9 @@ import zenoh
 from common.errors import TransportError
 from common.transport import alive_key, peer_of, state_key
 
-MODES = ("peer", "client")
+MODES = ("peer", "client", "router")
+KEEP_ALIVES_PER_LEASE = 4  # keep-alive messages sent per lease (zenoh's own ratio)
+LEASE_MS_RANGE = (100, 600_000)
 PRIORITIES = {
     "real_time": zenoh.Priority.REAL_TIME,
     "interactive_high": zenoh.Priority.INTERACTIVE_HIGH,
@@ -42,6 +44,10 @@ class ZenohConfig:
     ``retry_ms`` is the constant period at which lost ``connect`` endpoints are retried (zenoh's
     default backs off from 1 s to 4 s, too slow to see a restarted peer come back).
     ``rx_queue`` is how many of the peer's newest messages are kept between two ``drain()``.
+    ``lease_ms`` is the link lease this session announces: a peer that hears nothing from it
+    (not even a keep-alive, sent every lease/4) for that long closes the link and drops its
+    liveliness tokens, so a silent partition or a stopped process is seen within about a lease.
+    ``mode = "router"`` is for ``teleteach router``; the stations behind it run as clients.
     """
 
     mode: str = "peer"
@@ -53,6 +59,7 @@ class ZenohConfig:
     rx_queue: int = 256
     max_block_us: int = 1000
     retry_ms: int = 100
+    lease_ms: int = 1000
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -70,6 +77,10 @@ class ZenohConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"zenoh.{name} must be a positive integer, got {value!r}")
+        lo, hi = LEASE_MS_RANGE
+        lease = self.lease_ms
+        if isinstance(lease, bool) or not isinstance(lease, int) or not lo <= lease <= hi:
+            raise ValueError(f"zenoh.lease_ms must be an integer in [{lo}, {hi}] ms, got {lease!r}")
         if self.mode == "client" and self.listen:
             raise ValueError("zenoh.listen must be empty in client mode (a client cannot listen)")
         if not (self.listen or self.connect or self.multicast_scouting):
@@ -122,6 +133,8 @@ def to_zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     zcfg.insert_json5(
         "transport/link/tx/queue/congestion_control/drop/wait_before_drop", str(cfg.max_block_us)
     )
+    zcfg.insert_json5("transport/link/tx/lease", str(cfg.lease_ms))
+    zcfg.insert_json5("transport/link/tx/keep_alive", str(KEEP_ALIVES_PER_LEASE))
     return zcfg
 
 

@@ -71,6 +71,7 @@ def test_stats_keys():
         "duplicates",
         "reordered",
         "late",
+        "backlog",
         "mean_delay_ms",
         "p99_delay_ms",
         "counts",
