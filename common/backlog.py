@@ -19,7 +19,9 @@ WINDOWS = 8  # windows kept: a lasting change of delay is adopted after 2 s of a
 class BacklogFilter:
     """``is_backlog(age_s, now_s)``: the message is older than the usual delay plus ``act_on_s``.
 
-    Until a first window has closed there is no usual delay yet and nothing is backlog.
+    Until a first window has closed, the freshest arrival so far stands for the usual delay,
+    from the second receiver time on: the first drain (a queue filled while the station was
+    starting) has nothing to compare with, and only its newest message is acted upon.
     """
 
     def __init__(self, act_on_s: float, window_s: float = WINDOW_S, windows: int = WINDOWS):
@@ -34,13 +36,24 @@ class BacklogFilter:
         self._ages: list[float] = []  # of the open window
         self._window_end = -math.inf
         self.usual_s: float | None = None  # the usual delay, s (None until a window closed)
+        self._first_now: float | None = None  # receiver time of the first arrival
+        self._freshest = math.inf  # least age seen before a window closed
 
     def is_backlog(self, age_s: float, now_s: float) -> bool:
         """Record one arrival of age ``age_s`` at receiver time ``now_s``; whether it is backlog."""
         if now_s >= self._window_end:
             self._close(now_s)
+        usual = self.usual_s
+        if usual is None:
+            if self._first_now is None:
+                self._first_now = now_s
+            first = now_s == self._first_now
+            usual = math.inf if first else self._freshest
+            self._freshest = min(self._freshest, age_s)
+            if first:  # a start-up queue, not the link's usual delay
+                return False
         self._ages.append(age_s)
-        return self.usual_s is not None and age_s - self.usual_s > self.act_on_s
+        return age_s - usual > self.act_on_s
 
     def _close(self, now_s: float) -> None:
         ages = self._ages

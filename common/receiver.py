@@ -59,6 +59,9 @@ class DelayHistogram:
     def mean_ms(self) -> float | None:
         return self._sum_ms / self.count if self.count else None
 
+    def max_ms(self) -> float | None:
+        return self._max_ms if self.count else None
+
     def quantile_ms(self, q: float) -> float | None:
         if not self.count:
             return None
@@ -174,6 +177,7 @@ class Receiver:
         return {
             "mean_delay_ms": self.delays.mean_ms(),
             "p99_delay_ms": self.delays.quantile_ms(0.99),
+            "max_delay_ms": self.delays.max_ms(),
         }
 
     def stats(self) -> dict:

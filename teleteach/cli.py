@@ -13,10 +13,11 @@ from rich.console import Console
 
 from common.config import load_config
 from common.errors import ConfigError, TeleteachError
-from common.scenario import default_scenario_path, load_scenario, scenario_namer
+from common.scenario import default_scenario_path, load_scenario
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
 from teleteach.cli_helpers import _dashboard, _fail, _impairment, _run_station, _tdpa_sets, console
+from teleteach.cli_link import router
 from teleteach.cli_options import (
     ConfigOpt,
     ConnectOpt,
@@ -26,6 +27,7 @@ from teleteach.cli_options import (
     NetemSeedOpt,
     OutOpt,
     RerunOpt,
+    ResumeOpt,
     ScenarioOpt,
     SessionOpt,
     SetOpt,
@@ -62,6 +64,7 @@ def student(
     wait_peer: WaitOpt = 60.0,
     skill: SkillOpt = None,
     skills: SkillsDirOpt = None,
+    resume: ResumeOpt = False,
     scenario: Annotated[
         Path | None, typer.Option(help="Scenario the teacher runs (names the saved skills).")
     ] = None,
@@ -71,8 +74,8 @@ def student(
     rerun: RerunOpt = "off",
 ) -> None:
     """Run the student station (the robot on the table) in real time over Zenoh."""
-    from student_station.skill_file import SkillLibrary, load_skill
     from student_station.station import StudentStation
+    from teleteach.resume import student_skills
 
     try:
         rolling = rolling_scenario_or_none(scenario)
@@ -80,11 +83,7 @@ def student(
             return run_rolling_station("student", rolling, dict(locals()))
         cfg = load_config(StudentConfig, config, "student", [*(set_ or ()), *_tdpa_sets(tdpa)])
         impairment = _impairment(netem, "student", netem_seed)
-        start = load_skill(skill)[0] if skill is not None else None
-        library = None
-        if skills is not None:
-            scn = load_scenario(scenario) if scenario is not None else None
-            library = SkillLibrary(skills, scenario_namer(scn) if scn is not None else None)
+        start, library = student_skills(skill, skills, scenario, resume, console.print)
 
         def build(transport, dashboard):
             st = StudentStation(
@@ -389,6 +388,7 @@ def bench(
 
 
 app.command("roll-eval")(roll_eval)
+app.command()(router)
 
 
 def main() -> None:  # pragma: no cover - console entry point

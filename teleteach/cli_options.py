@@ -65,3 +65,7 @@ SkillsDirOpt = Annotated[
     Path | None,
     typer.Option(help="Skill library folder: each skill the student reaches autonomy with."),
 ]
+ResumeOpt = Annotated[
+    bool,
+    typer.Option(help="Start from the last skill saved in --skills (after a crash or a stop)."),
+]

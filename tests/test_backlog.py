@@ -83,3 +83,12 @@ def test_act_on_age_defaults_to_the_peer_timeout_and_is_validated():
         LinkConfig(act_on_age_ms=0.5)
     with pytest.raises(ValueError, match="act_on_s must be a finite number > 0"):
         BacklogFilter(float("nan"))
+
+
+def test_before_a_window_closed_the_freshest_arrival_stands_for_the_usual_delay():
+    f = BacklogFilter(0.1)
+    # the first drain: a queue of 256 messages filled while the station started
+    assert not any(f.is_backlog(0.256 - DT * i, 10.0) for i in range(256))
+    assert f.usual_s is None
+    # the next drains are compared with the freshest of it (1 ms)
+    assert f.is_backlog(0.2, 10.001) and not f.is_backlog(0.05, 10.002)

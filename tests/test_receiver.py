@@ -74,6 +74,7 @@ def test_stats_keys():
         "backlog",
         "mean_delay_ms",
         "p99_delay_ms",
+        "max_delay_ms",
         "counts",
     }
     assert set(stats["counts"]) == set(REJECTIONS)

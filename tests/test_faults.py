@@ -1,0 +1,380 @@
+"""Faults survived, with real processes on loopback: a silent partition and a reset link (through
+:class:`tests.tcp_proxy.TcpProxy`), a stalled station (SIGSTOP/SIGCONT), a killed student
+restarted with ``--resume``, a router restarted under two client stations."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from common.liveliness import LinkConfig
+from common.netutil import free_tcp_port, loopback_endpoint
+from common.zenoh_link import ZenohConfig, ZenohTransport, to_zenoh_config
+from student_station.learner import LearnerConfig, SkillLearner
+from student_station.skill_file import save_skill
+from tests.synthetic import demonstration
+from tests.tcp_proxy import TcpProxy
+from tests.test_zenoh_stations import Proc, session_name
+
+integration = pytest.mark.integration
+
+# One skill, S1's circle: demonstrated for 2 s, then hands off (the operator lets go).
+SCENARIO = """
+name = "faults"
+center = [0.45, 0.0]
+[operator]
+stiffness = 600.0
+damping = 40.0
+[[skill]]
+name = "S1"
+omega = 2.4
+demo = {demo}
+hands_off = 60.0
+x  = {{ mean = 0.0,   cos = [0.08], sin = [0.0] }}
+y  = {{ mean = 0.0,   cos = [0.0],  sin = [-0.08] }}
+fz = {{ mean = -12.0, cos = [6.0],  sin = [0.0] }}
+"""
+
+
+class Station(Proc):
+    """A station process started from an explicit command line (stderr collected as in Proc)."""
+
+    def __init__(self, role: str, args: list[str]) -> None:  # noqa: D107 - Proc's threads
+        import queue
+        import threading
+
+        cmd = [sys.executable, "-m", "teleteach", role, *args]
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.p = subprocess.Popen(
+            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
+        )
+        self.lines = queue.Queue()
+        self.log = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def stop(self, timeout: float = 30.0) -> None:
+        """SIGTERM: the station finishes its tick, writes its files and exits 0."""
+        self.p.send_signal(signal.SIGTERM)
+        self.finish(timeout)
+
+
+def kill_all(*procs) -> None:
+    for proc in procs:
+        if proc is not None and proc.p.poll() is None:
+            proc.p.send_signal(signal.SIGCONT)
+            proc.p.kill()
+            proc.p.wait(timeout=10)
+
+
+def station_args(session: str, out: Path, flag: str, endpoint: str, *extra: str) -> list[str]:
+    return ["--session", session, flag, endpoint, "--out", str(out), "--duration", "60", *extra]
+
+
+@pytest.fixture
+def scenario(tmp_path) -> Path:
+    path = tmp_path / "faults.toml"
+    path.write_text(SCENARIO.format(demo=20.0))
+    return path
+
+
+def load(out: Path, role: str) -> tuple[dict, dict]:
+    report = json.loads((out / f"{role}.json").read_text())
+    trace = dict(np.load(out / f"{role}_trace.npz"))
+    return report, trace
+
+
+def events(report: dict) -> list[tuple[str, float]]:
+    return [(e["event"], e["t"]) for e in report["network"]["events"]]
+
+
+def rmse_xy(trace: dict, t0: float, t1: float) -> float:
+    t = trace["t_clock"]
+    sel = (t >= t0) & (t < t1)
+    assert sel.sum() >= 50, f"only {sel.sum()} trace rows in [{t0}, {t1})"
+    err = np.linalg.norm(trace["x"][sel, :2] - trace["x_t"][sel, :2], axis=1)
+    return float(np.sqrt(np.mean(err**2)))
+
+
+# --- the link's configuration ------------------------------------------------------------------
+
+
+def test_the_lease_and_its_keep_alive_reach_zenoh_and_are_validated():
+    zcfg = to_zenoh_config(ZenohConfig(listen=("tcp/127.0.0.1:7447",), lease_ms=1500))
+    assert json.loads(zcfg.get_json("transport/link/tx/lease")) == 1500
+    assert json.loads(zcfg.get_json("transport/link/tx/keep_alive")) == 4  # every lease/4
+    assert ZenohConfig(listen=("tcp/127.0.0.1:7447",)).lease_ms == 1000
+    with pytest.raises(ValueError, match=r"zenoh.lease_ms must be an integer in \[100, 600000\]"):
+        ZenohConfig(listen=("tcp/127.0.0.1:7447",), lease_ms=50)
+    assert ZenohConfig(mode="router", listen=("tcp/127.0.0.1:7447",)).mode == "router"
+
+
+# --- a silent partition: the lease ------------------------------------------------------------
+
+
+def _wait(cond, timeout_s: float, step_s: float = 0.002) -> float | None:
+    """Monotonic time at which ``cond()`` first held, or None after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return time.monotonic()
+        time.sleep(step_s)
+    return None
+
+
+@integration
+def test_a_silent_partition_is_seen_within_the_lease_and_the_link_comes_back():
+    port, session = free_tcp_port(), session_name()
+    student = ZenohTransport("student", session, ZenohConfig(listen=(loopback_endpoint(port),)))
+    proxy = TcpProxy(port)
+    teacher = ZenohTransport("teacher", session, ZenohConfig(connect=(proxy.endpoint,)))
+    try:
+        assert student.wait_for_peer(10.0) and teacher.wait_for_peer(10.0)
+        proxy.pause()  # no FIN, no RST: only the missing keep-alives tell
+        t0 = time.monotonic()
+        seen = [_wait(lambda s=s: not s.peer_token_alive(), 3.0) for s in (student, teacher)]
+        assert None not in seen, "a partition went unnoticed by the lease"
+        detect = [t - t0 for t in seen]
+        # a keep-alive every 250 ms, the link closed after 1 s without one
+        assert all(0.7 <= d <= 1.5 for d in detect), detect
+        proxy.resume()
+        t1 = time.monotonic()
+        back = _wait(lambda: student.peer_token_alive() and teacher.peer_token_alive(), 5.0)
+        assert back is not None, "the link did not come back after the partition healed"
+        student.drain()
+        got = _wait(lambda: teacher.publish(b"after") or b"after" in student.drain(), 3.0, 0.01)
+        assert got is not None
+        print(f"partition seen after {[round(1e3 * d) for d in detect]} ms; back after "
+              f"{1e3 * (back - t1):.0f} ms")  # fmt: skip
+    finally:
+        teacher.close()
+        student.close()
+        proxy.close()
+
+
+# --- two stations through the proxy: a reset link and a stalled station ------------------------
+
+
+def pair_through_proxy(tmp_path, scenario, student_sets=()):
+    port, session = free_tcp_port(), session_name()
+    proxy = TcpProxy(port)
+    out_s, out_t = tmp_path / "s", tmp_path / "t"
+    sets = [a for s in student_sets for a in ("--set", s)]
+    student = Station(
+        "student", station_args(session, out_s, "--listen", loopback_endpoint(port), *sets)
+    )
+    teacher = Station(
+        "teacher",
+        station_args(session, out_t, "--connect", proxy.endpoint, "--scenario", str(scenario)),
+    )
+    return proxy, student, teacher, out_s, out_t
+
+
+@integration
+def test_a_reset_link_is_seen_at_once_and_the_stations_go_on(tmp_path, scenario):
+    proxy, student, teacher, out_s, out_t = pair_through_proxy(
+        tmp_path, scenario, ["eta=0.0", "learn=false"]
+    )
+    try:
+        t_start = time.time()
+        student.wait_for("teacher present", timeout=60)
+        print(f"stations up after {time.time() - t_start:.1f} s")
+        time.sleep(1.0)  # teleoperating (the scenario, not a synchronisation)
+        proxy.reset()
+        t_reset = time.time()
+        student.wait_for("teacher lost", timeout=5)
+        time.sleep(0.5)  # refused for half a second, then the teacher's retries get through
+        proxy.resume()
+        t_heal = time.time()
+        student.wait_for("teacher present", timeout=10)
+        time.sleep(1.5)
+        teacher.stop()
+        student.stop()
+    finally:
+        kill_all(student, teacher)
+        proxy.close()
+    report, trace = load(out_s, "student")
+    ev = events(report)
+    assert [e for e, _ in ev[:3]] == ["present", "lost", "present"]
+    lost, back = ev[1][1], ev[2][1]
+    assert -0.011 < lost - t_reset <= 0.150
+    assert 0.0 < back - t_heal <= 1.5
+    assert rmse_xy(trace, back + 0.6, back + 1.4) < 5e-3  # teleoperation went on
+    assert not report["bounds"]["diverged"]
+    print(f"reset seen after {1e3 * (lost - t_reset):.0f} ms, coupled again "
+          f"{1e3 * (back - t_heal):.0f} ms after the heal")  # fmt: skip
+
+
+@integration
+@pytest.mark.parametrize("stall_s", [0.5, 2.0])
+def test_a_stalled_teacher_leaves_no_backlog_acted_upon(tmp_path, scenario, stall_s):
+    proxy, student, teacher, out_s, out_t = pair_through_proxy(tmp_path, scenario)
+    try:
+        student.wait_for("teacher present", timeout=60)
+        time.sleep(1.0)
+        teacher.p.send_signal(signal.SIGSTOP)
+        t_stop = time.time()
+        time.sleep(stall_s)
+        teacher.p.send_signal(signal.SIGCONT)
+        t_cont = time.time()
+        student.wait_for("teacher present", timeout=10)
+        time.sleep(1.5)
+        teacher.stop()
+        student.stop()
+    finally:
+        kill_all(student, teacher)
+        proxy.close()
+    s_report, s_trace = load(out_s, "student")
+    t_report, _ = load(out_t, "teacher")
+    ev = events(s_report)
+    assert [e for e, _ in ev[:3]] == ["present", "lost", "present"]
+    lost, back = ev[1][1], ev[2][1]
+    assert -0.011 < lost - t_stop <= 0.150
+    assert back >= t_cont - 0.011
+    t_net = t_report["network"]
+    if stall_s < 1e-3 * ZenohConfig.lease_ms:
+        # the link outlived the stall: TCP delivers the student's messages queued meanwhile,
+        # hundreds of ms old at once; they are dropped and counted
+        assert t_net["backlog"] > 0
+    else:  # the student's zenoh closed the link after a lease, and dropped its backlog with it
+        assert [e["event"] for e in t_net["events"]][-2:] == ["lost", "present"]
+    # the stalled teacher coasted through its missed ticks (no message sent for them) instead
+    # of running them as control ticks, each of which publishes once: no flood after a stall
+    loop = t_report["loop"]
+    assert loop["skipped"] >= 0.8 * stall_s * loop["rate_hz"]
+    assert loop["control_ticks"] <= (loop["wall_s"] - 0.8 * stall_s) * loop["rate_hz"]
+    # at the student: the coupling ramps in again from 0, η is not raised by the pause
+    t, w, eta = s_trace["t_clock"], s_trace["coupling"], s_trace["eta"]
+    ramp = (t >= back) & (t <= back + 0.5)
+    assert w[(t > lost + 0.01) & (t < back)].max() == 0.0
+    assert w[ramp][0] < 0.1 and w[(t > back + 0.6) & (t < back + 1.0)].min() == 1.0
+    before = eta[t < t_stop].max() if (t < t_stop).any() else 0.0
+    assert eta[(t >= t_stop) & (t <= back + 0.5)].max() <= before + 1e-3
+    assert not s_report["bounds"]["diverged"] and not t_report["bounds"]["diverged"]
+    print(f"stall {stall_s} s: lost after {1e3 * (lost - t_stop):.0f} ms, present "
+          f"{1e3 * (back - t_cont):.0f} ms after SIGCONT; teacher backlog {t_net['backlog']}, "
+          f"stale {t_net['late']}, p99 {t_net['p99_delay_ms']} ms, skipped {loop['skipped']}, student backlog "
+          f"{s_report['network']['backlog']}")  # fmt: skip
+
+
+# --- a killed student restarted with --resume -------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def skills_dir(tmp_path_factory) -> tuple[Path, float]:
+    """A skill library holding S1 learned from a clean demonstration, saved last, and an older
+    skill of another frequency."""
+    folder = tmp_path_factory.mktemp("skills")
+    omega = 2.4
+    t, x, f = demonstration("circle", omega, 6 * 2 * math.pi / omega, np.random.default_rng(2))
+    learner = SkillLearner(LearnerConfig(), 0.001)
+    for i in range(len(t)):
+        learner.step(x[i], f[i], 0.0, 0.001)
+    skill = learner.skill()
+    old = save_skill(folder / "S0-t010.0s.msgpack", dataclasses.replace(skill, omega=3.3))
+    os.utime(old, (time.time() - 60.0, time.time() - 60.0))
+    save_skill(folder / "S1-t020.0s.msgpack", skill)
+    return folder, skill.omega
+
+
+@integration
+def test_a_killed_student_resumes_its_last_skill_and_takes_over(tmp_path, skills_dir):
+    folder, omega = skills_dir
+    scn = tmp_path / "hands_off.toml"
+    scn.write_text(SCENARIO.format(demo=0.5))
+    port, session = free_tcp_port(), session_name()
+    endpoint, out_s, out_t = loopback_endpoint(port), tmp_path / "s", tmp_path / "t"
+    resume = ["--skills", str(folder), "--resume"]
+    first = second = teacher = None
+    try:
+        first = Station("student", station_args(session, tmp_path / "s0", "--listen", endpoint, *resume))
+        first.wait_for("resuming from", timeout=30)
+        teacher = Station(
+            "teacher", station_args(session, out_t, "--connect", endpoint, "--scenario", str(scn))
+        )
+        first.wait_for("teacher present", timeout=60)
+        time.sleep(1.5)
+        first.p.send_signal(signal.SIGKILL)
+        first.p.wait(timeout=10)
+        second = Station("student", station_args(session, out_s, "--listen", endpoint, *resume))
+        second.wait_for("teacher present", timeout=60)
+        time.sleep(3.0)
+        second.stop()
+        teacher.stop()
+    finally:
+        kill_all(first, second, teacher)
+    assert any("S1-t020.0s" in line for line in second.log)
+    report, trace = load(out_s, "student")
+    back = events(report)[0][1]
+    t, w, eta = trace["t_clock"], trace["coupling"], trace["eta"]
+    # takes over: fully coupled with η ≥ 0.9, running the resumed skill (its x-y on the
+    # reference within 1 cm), held for half a second
+    err = np.linalg.norm(trace["x"][:, :2] - trace["x_ref"][:, :2], axis=1)
+    ok = (t >= back) & (w * eta >= 0.9) & (err < 0.01)
+    rows = max(1, round(0.5 / float(np.median(np.diff(t)))))
+    run = np.convolve(ok.astype(float), np.ones(rows), "valid") >= rows
+    assert run.any(), "the restarted student never took over"
+    t_over = t[np.argmax(run)]
+    assert t_over - back <= 2.0
+    assert trace["omega"][t >= t_over] == pytest.approx(omega, rel=0.02)  # not the older skill
+    assert not report["bounds"]["diverged"]
+    print(f"took over {1e3 * (t_over - back):.0f} ms after the teacher's first message")
+
+
+# --- a router restarted under two client stations -------------------------------------------
+
+
+def _router(endpoint: str) -> Station:
+    proc = Station("router", ["--listen", endpoint])
+    proc.wait_for("router: listening", timeout=30)
+    return proc
+
+
+@integration
+def test_client_stations_reconnect_to_a_restarted_router(tmp_path, scenario):
+    port, session = free_tcp_port(), session_name()
+    endpoint = loopback_endpoint(port)
+    config = tmp_path / "client.toml"
+    config.write_text(f'[zenoh]\nmode = "client"\nconnect = ["{endpoint}"]\n')
+    out_s, out_t = tmp_path / "s", tmp_path / "t"
+    common = ["--config", str(config)]
+    router = router2 = student = teacher = None
+    try:
+        router = _router(endpoint)
+        args = ["--session", session, "--out", str(out_s), "--duration", "60", *common]
+        student = Station("student", [*args, "--set", "eta=0.0", "--set", "learn=false"])
+        args = ["--session", session, "--out", str(out_t), "--duration", "60", *common]
+        teacher = Station("teacher", [*args, "--scenario", str(scenario)])
+        student.wait_for("teacher present", timeout=60)
+        time.sleep(1.0)
+        router.p.kill()
+        t_kill = time.time()
+        router.p.wait(timeout=10)
+        student.wait_for("teacher lost", timeout=5)
+        time.sleep(0.5)
+        router2 = _router(endpoint)
+        t_up = time.time()
+        student.wait_for("teacher present", timeout=10)
+        time.sleep(1.5)
+        teacher.stop()
+        student.stop()
+    finally:
+        kill_all(student, teacher, router, router2)
+    report, trace = load(out_s, "student")
+    ev = events(report)
+    assert [e for e, _ in ev[:3]] == ["present", "lost", "present"]
+    lost, back = ev[1][1], ev[2][1]
+    assert -0.011 < lost - t_kill <= 0.150
+    assert 0.0 < back - t_up <= 1.5
+    assert rmse_xy(trace, back + 0.6, back + 1.4) < 5e-3
+    print(f"router kill seen after {1e3 * (lost - t_kill):.0f} ms, coupled again "
+          f"{1e3 * (back - t_up):.0f} ms after the new router listened")  # fmt: skip
