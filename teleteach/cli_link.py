@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Annotated
@@ -42,22 +44,26 @@ def router(
     """Run a Zenoh router. Stations reach it in client mode (zenoh mode "client", connect
     = the router's endpoint); it routes both stations' keys and tokens between them."""
     from common.zenoh_link import open_session
-    from teleteach.runtime import StopFlag
 
     try:
         cfg = router_config(config, listen, connect)
         if not cfg.listen:
             raise ConfigError("router: give --listen ENDPOINT (where the stations connect)")
-        stop = StopFlag()
-        stop.install()
+        stop = threading.Event()  # set by SIGTERM/SIGINT
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda *_: stop.set())
         session = open_session(cfg)
     except TeleteachError as exc:
         raise _fail(exc) from None
     console.print(f"router: listening on {', '.join(cfg.listen)} (lease {cfg.lease_ms} ms)")
     end = time.monotonic() + duration if duration is not None else float("inf")
     try:
-        while not stop and time.monotonic() < end:
-            time.sleep(0.05)
+        while not stop.wait(0.05) and time.monotonic() < end:
+            pass
     finally:
         session.close()
     console.print("router: stopped")
+
+
+if __name__ == "__main__":  # the router alone, without the stations' imports (starts in ~1 s)
+    typer.run(router)

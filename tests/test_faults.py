@@ -8,16 +8,17 @@ import dataclasses
 import json
 import math
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from common.liveliness import LinkConfig
 from common.netutil import free_tcp_port, loopback_endpoint
 from common.zenoh_link import ZenohConfig, ZenohTransport, to_zenoh_config
 from student_station.learner import LearnerConfig, SkillLearner
@@ -47,13 +48,9 @@ fz = {{ mean = -12.0, cos = [6.0],  sin = [0.0] }}
 
 
 class Station(Proc):
-    """A station process started from an explicit command line (stderr collected as in Proc)."""
+    """A process started from an explicit command line (stderr collected as in Proc)."""
 
-    def __init__(self, role: str, args: list[str]) -> None:  # noqa: D107 - Proc's threads
-        import queue
-        import threading
-
-        cmd = [sys.executable, "-m", "teleteach", role, *args]
+    def __init__(self, cmd: list[str]) -> None:  # Proc's reader, wait_for and finish
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self.p = subprocess.Popen(
             cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
@@ -66,6 +63,10 @@ class Station(Proc):
         """SIGTERM: the station finishes its tick, writes its files and exits 0."""
         self.p.send_signal(signal.SIGTERM)
         self.finish(timeout)
+
+
+def station(role: str, args: list[str]) -> Station:
+    return Station([sys.executable, "-m", "teleteach", role, *args])
 
 
 def kill_all(*procs) -> None:
@@ -169,10 +170,10 @@ def pair_through_proxy(tmp_path, scenario, student_sets=()):
     proxy = TcpProxy(port)
     out_s, out_t = tmp_path / "s", tmp_path / "t"
     sets = [a for s in student_sets for a in ("--set", s)]
-    student = Station(
+    student = station(
         "student", station_args(session, out_s, "--listen", loopback_endpoint(port), *sets)
     )
-    teacher = Station(
+    teacher = station(
         "teacher",
         station_args(session, out_t, "--connect", proxy.endpoint, "--scenario", str(scenario)),
     )
@@ -262,8 +263,8 @@ def test_a_stalled_teacher_leaves_no_backlog_acted_upon(tmp_path, scenario, stal
     assert not s_report["bounds"]["diverged"] and not t_report["bounds"]["diverged"]
     print(f"stall {stall_s} s: lost after {1e3 * (lost - t_stop):.0f} ms, present "
           f"{1e3 * (back - t_cont):.0f} ms after SIGCONT; teacher backlog {t_net['backlog']}, "
-          f"stale {t_net['late']}, p99 {t_net['p99_delay_ms']} ms, skipped {loop['skipped']}, student backlog "
-          f"{s_report['network']['backlog']}")  # fmt: skip
+          f"stale {t_net['late']}, max delay acted on {t_net['max_delay_ms']:.0f} ms, skipped "
+          f"{loop['skipped']}, student backlog {s_report['network']['backlog']}")  # fmt: skip
 
 
 # --- a killed student restarted with --resume -------------------------------------------------
@@ -290,22 +291,24 @@ def skills_dir(tmp_path_factory) -> tuple[Path, float]:
 def test_a_killed_student_resumes_its_last_skill_and_takes_over(tmp_path, skills_dir):
     folder, omega = skills_dir
     scn = tmp_path / "hands_off.toml"
-    scn.write_text(SCENARIO.format(demo=0.5))
+    scn.write_text(SCENARIO.format(demo=1.5))  # approach 1 s, then hands off
     port, session = free_tcp_port(), session_name()
     endpoint, out_s, out_t = loopback_endpoint(port), tmp_path / "s", tmp_path / "t"
     resume = ["--skills", str(folder), "--resume"]
     first = second = teacher = None
     try:
-        first = Station("student", station_args(session, tmp_path / "s0", "--listen", endpoint, *resume))
+        first = station(
+            "student", station_args(session, tmp_path / "s0", "--listen", endpoint, *resume)
+        )
         first.wait_for("resuming from", timeout=30)
-        teacher = Station(
+        teacher = station(
             "teacher", station_args(session, out_t, "--connect", endpoint, "--scenario", str(scn))
         )
         first.wait_for("teacher present", timeout=60)
         time.sleep(1.5)
         first.p.send_signal(signal.SIGKILL)
         first.p.wait(timeout=10)
-        second = Station("student", station_args(session, out_s, "--listen", endpoint, *resume))
+        second = station("student", station_args(session, out_s, "--listen", endpoint, *resume))
         second.wait_for("teacher present", timeout=60)
         time.sleep(3.0)
         second.stop()
@@ -333,10 +336,11 @@ def test_a_killed_student_resumes_its_last_skill_and_takes_over(tmp_path, skills
 # --- a router restarted under two client stations -------------------------------------------
 
 
-def _router(endpoint: str) -> Station:
-    proc = Station("router", ["--listen", endpoint])
-    proc.wait_for("router: listening", timeout=30)
-    return proc
+def router(endpoint: str, light: bool = False) -> Station:
+    """``teleteach router``, or with ``light`` the same command as ``python -m
+    teleteach.cli_link`` (without the stations' imports: up in about a second, not several)."""
+    module = ["teleteach.cli_link"] if light else ["teleteach", "router"]
+    return Station([sys.executable, "-m", *module, "--listen", endpoint])
 
 
 @integration
@@ -347,34 +351,40 @@ def test_client_stations_reconnect_to_a_restarted_router(tmp_path, scenario):
     config.write_text(f'[zenoh]\nmode = "client"\nconnect = ["{endpoint}"]\n')
     out_s, out_t = tmp_path / "s", tmp_path / "t"
     common = ["--config", str(config)]
-    router = router2 = student = teacher = None
+    router_1 = router_2 = student = teacher = None
     try:
-        router = _router(endpoint)
+        router_1 = router(endpoint)  # the stations retry until it is up
         args = ["--session", session, "--out", str(out_s), "--duration", "60", *common]
-        student = Station("student", [*args, "--set", "eta=0.0", "--set", "learn=false"])
+        student = station("student", [*args, "--set", "eta=0.0", "--set", "learn=false"])
         args = ["--session", session, "--out", str(out_t), "--duration", "60", *common]
-        teacher = Station("teacher", [*args, "--scenario", str(scenario)])
+        teacher = station("teacher", [*args, "--scenario", str(scenario)])
         student.wait_for("teacher present", timeout=60)
         time.sleep(1.0)
-        router.p.kill()
+        router_1.wait_for("router: listening", timeout=5)
+        router_1.p.kill()
         t_kill = time.time()
-        router.p.wait(timeout=10)
+        router_1.p.wait(timeout=10)
         student.wait_for("teacher lost", timeout=5)
         time.sleep(0.5)
-        router2 = _router(endpoint)
+        t_spawn = time.time()
+        router_2 = router(endpoint, light=True)
+        router_2.wait_for("router: listening", timeout=30)
         t_up = time.time()
         student.wait_for("teacher present", timeout=10)
         time.sleep(1.5)
         teacher.stop()
         student.stop()
     finally:
-        kill_all(student, teacher, router, router2)
+        kill_all(student, teacher, router_1, router_2)
     report, trace = load(out_s, "student")
     ev = events(report)
     assert [e for e, _ in ev[:3]] == ["present", "lost", "present"]
     lost, back = ev[1][1], ev[2][1]
     assert -0.011 < lost - t_kill <= 0.150
-    assert 0.0 < back - t_up <= 1.5
+    # the clients' retries (every 100 ms) find the new router as soon as it listens, which is
+    # before it reports so
+    assert t_spawn < back <= t_up + 1.5
     assert rmse_xy(trace, back + 0.6, back + 1.4) < 5e-3
     print(f"router kill seen after {1e3 * (lost - t_kill):.0f} ms, coupled again "
-          f"{1e3 * (back - t_up):.0f} ms after the new router listened")  # fmt: skip
+          f"{back - t_spawn:.2f} s after the new router was spawned ({t_up - t_spawn:.2f} s "
+          "until it reported listening)")  # fmt: skip
