@@ -263,8 +263,41 @@ def test_a_stalled_teacher_leaves_no_backlog_acted_upon(tmp_path, scenario, stal
     assert not s_report["bounds"]["diverged"] and not t_report["bounds"]["diverged"]
     print(f"stall {stall_s} s: lost after {1e3 * (lost - t_stop):.0f} ms, present "
           f"{1e3 * (back - t_cont):.0f} ms after SIGCONT; teacher backlog {t_net['backlog']}, "
-          f"stale {t_net['late']}, max delay acted on {t_net['max_delay_ms']:.0f} ms, skipped "
+          f"stale {t_net['late']}, max accepted delay {t_net['max_delay_ms']:.0f} ms, skipped "
           f"{loop['skipped']}, student backlog {s_report['network']['backlog']}")  # fmt: skip
+
+
+@integration
+def test_a_stalled_student_drops_its_backlog_and_does_not_raise_eta(tmp_path, scenario):
+    proxy, student, teacher, out_s, out_t = pair_through_proxy(tmp_path, scenario)
+    try:
+        student.wait_for("teacher present", timeout=60)
+        time.sleep(1.0)
+        student.p.send_signal(signal.SIGSTOP)
+        t_stop = time.time()
+        time.sleep(0.5)
+        student.p.send_signal(signal.SIGCONT)
+        time.sleep(2.0)
+        teacher.stop()
+        student.stop()
+    finally:
+        kill_all(student, teacher)
+        proxy.close()
+    s_report, s_trace = load(out_s, "student")
+    t_report, _ = load(out_t, "teacher")
+    t_ev = events(t_report)
+    assert [e for e, _ in t_ev[:3]] == ["present", "lost", "present"]
+    assert -0.011 < t_ev[1][1] - t_stop <= 0.150
+    # the teacher's messages queued while the student was stopped are dropped and counted
+    assert s_report["network"]["backlog"] > 0
+    assert s_report["loop"]["skipped"] >= 0.4 * s_report["loop"]["rate_hz"]
+    t, eta = s_trace["t_clock"], s_trace["eta"]
+    before = eta[t < t_stop].max() if (t < t_stop).any() else 0.0
+    assert eta[(t >= t_stop) & (t <= t_stop + 0.5 + 0.2)].max() <= before + 1e-3
+    assert not s_report["bounds"]["diverged"] and not t_report["bounds"]["diverged"]
+    print(f"student stall 0.5 s: teacher lost it after {1e3 * (t_ev[1][1] - t_stop):.0f} ms; "
+          f"student backlog {s_report['network']['backlog']}, stale {s_report['network']['late']}, "
+          f"max force {s_report['bounds']['max_force_n']:.0f} N")  # fmt: skip
 
 
 # --- a killed student restarted with --resume -------------------------------------------------
@@ -307,6 +340,7 @@ def test_a_killed_student_resumes_its_last_skill_and_takes_over(tmp_path, skills
         first.wait_for("teacher present", timeout=60)
         time.sleep(1.5)
         first.p.send_signal(signal.SIGKILL)
+        t_kill = time.time()
         first.p.wait(timeout=10)
         second = station("student", station_args(session, out_s, "--listen", endpoint, *resume))
         second.wait_for("teacher present", timeout=60)
@@ -330,7 +364,12 @@ def test_a_killed_student_resumes_its_last_skill_and_takes_over(tmp_path, skills
     assert t_over - back <= 2.0
     assert trace["omega"][t >= t_over] == pytest.approx(omega, rel=0.02)  # not the older skill
     assert not report["bounds"]["diverged"]
-    print(f"took over {1e3 * (t_over - back):.0f} ms after the teacher's first message")
+    t_events = events(json.loads((out_t / "teacher.json").read_text()))
+    assert [e for e, _ in t_events[:3]] == ["present", "lost", "present"]
+    assert -0.011 < t_events[1][1] - t_kill <= 0.150  # the teacher saw the student die
+    seen, over = 1e3 * (t_events[1][1] - t_kill), 1e3 * (t_over - back)
+    print(f"teacher saw the kill after {seen:.0f} ms; the student took over {over:.0f} ms after "
+          "the teacher's first message")  # fmt: skip
 
 
 # --- a router restarted under two client stations -------------------------------------------

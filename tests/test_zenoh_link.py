@@ -81,8 +81,10 @@ def endpoint() -> str:
 
 
 def test_bad_mode_names_the_choices():
-    with pytest.raises(ValueError, match=r"zenoh.mode must be one of \('peer', 'client'\)"):
-        ZenohConfig(mode="router", listen=("tcp/127.0.0.1:7447",))
+    with pytest.raises(
+        ValueError, match=r"zenoh.mode must be one of \('peer', 'client', 'router'\)"
+    ):
+        ZenohConfig(mode="broker", listen=("tcp/127.0.0.1:7447",))
 
 
 @pytest.mark.parametrize("bad", ["127.0.0.1:7447", "tcp:127.0.0.1:7447", "tcp/", ""])
