@@ -38,6 +38,7 @@ class BacklogFilter:
         self.usual_s: float | None = None  # the usual delay, s (None until a window closed)
         self._first_now: float | None = None  # receiver time of the first arrival
         self._freshest = math.inf  # least age seen before a window closed
+        self.reference_s = math.inf  # the delay the last arrival was compared with, s
 
     def is_backlog(self, age_s: float, now_s: float) -> bool:
         """Record one arrival of age ``age_s`` at receiver time ``now_s``; whether it is backlog."""
@@ -53,6 +54,7 @@ class BacklogFilter:
             if first:  # a start-up queue, not the link's usual delay
                 return False
         self._ages.append(age_s)
+        self.reference_s = usual
         return age_s - usual > self.act_on_s
 
     def _close(self, now_s: float) -> None:

@@ -134,7 +134,7 @@ class Receiver:
             raise MessageError(
                 "backlog",
                 f"t = {msg.t!r} is {now - msg.t:.3f} s old at receiver time {now!r}, more than "
-                f"act_on_age_s={backlog.act_on_s} beyond the usual {backlog.usual_s:.3f} s",
+                f"act_on_age_s={backlog.act_on_s} beyond the usual {backlog.reference_s:.3f} s",
             )
 
     def _reject(self, err: MessageError) -> None:

@@ -92,3 +92,12 @@ def test_before_a_window_closed_the_freshest_arrival_stands_for_the_usual_delay(
     assert f.usual_s is None
     # the next drains are compared with the freshest of it (1 ms)
     assert f.is_backlog(0.2, 10.001) and not f.is_backlog(0.05, 10.002)
+
+
+def test_the_receiver_drops_backlog_while_the_station_starts():
+    rx = Receiver("teacher", LIMITS, 0.1)
+    now = 50.0
+    for i in range(3):  # the first drain, then a fresh message
+        assert rx.accept(encode(teacher(seq=i, t=now - 0.2 + 0.1 * i)), now) is not None
+    assert rx.accept(encode(teacher(seq=3, t=now - 0.3)), now + 0.001) is None
+    assert rx.counts["backlog"] == 1 and rx.accepted == 3
