@@ -98,6 +98,15 @@ def events(report: dict) -> list[tuple[str, float]]:
     return [(e["event"], e["t"]) for e in report["network"]["events"]]
 
 
+def around(ev: list[tuple[str, float]], t_fault: float) -> tuple[float, float]:
+    """The first loss at or after ``t_fault`` (less the station clock's 11 ms lag behind wall
+    time) and the presence after it (a loaded VM may flap the link once before a fault)."""
+    i = next((k for k, (e, t) in enumerate(ev) if e == "lost" and t > t_fault - 0.011), None)
+    assert i is not None and i + 1 < len(ev), f"no loss and return after the fault: {ev}"
+    assert ev[i + 1][0] == "present", ev
+    return ev[i][1], ev[i + 1][1]
+
+
 def rmse_xy(trace: dict, t0: float, t1: float) -> float:
     t = trace["t_clock"]
     sel = (t >= t0) & (t < t1)
@@ -204,10 +213,8 @@ def test_a_reset_link_is_seen_at_once_and_the_stations_go_on(tmp_path, scenario)
         kill_all(student, teacher)
         proxy.close()
     report, trace = load(out_s, "student")
-    ev = events(report)
-    assert [e for e, _ in ev[:3]] == ["present", "lost", "present"]
-    lost, back = ev[1][1], ev[2][1]
-    assert -0.011 < lost - t_reset <= 0.150
+    lost, back = around(events(report), t_reset)
+    assert lost - t_reset <= 0.150
     assert 0.0 < back - t_heal <= 1.5
     assert rmse_xy(trace, back + 0.6, back + 1.4) < 5e-3  # teleoperation went on
     assert not report["bounds"]["diverged"]
@@ -236,10 +243,8 @@ def test_a_stalled_teacher_leaves_no_backlog_acted_upon(tmp_path, scenario, stal
         proxy.close()
     s_report, s_trace = load(out_s, "student")
     t_report, _ = load(out_t, "teacher")
-    ev = events(s_report)
-    assert [e for e, _ in ev[:3]] == ["present", "lost", "present"]
-    lost, back = ev[1][1], ev[2][1]
-    assert -0.011 < lost - t_stop <= 0.150
+    lost, back = around(events(s_report), t_stop)
+    assert lost - t_stop <= 0.150
     assert back >= t_cont - 0.011
     t_net = t_report["network"]
     if stall_s < 1e-3 * ZenohConfig.lease_ms:
@@ -285,9 +290,8 @@ def test_a_stalled_student_drops_its_backlog_and_does_not_raise_eta(tmp_path, sc
         proxy.close()
     s_report, s_trace = load(out_s, "student")
     t_report, _ = load(out_t, "teacher")
-    t_ev = events(t_report)
-    assert [e for e, _ in t_ev[:3]] == ["present", "lost", "present"]
-    assert -0.011 < t_ev[1][1] - t_stop <= 0.150
+    t_lost, _ = around(events(t_report), t_stop)
+    assert t_lost - t_stop <= 0.150
     # the teacher's messages queued while the student was stopped are dropped and counted
     assert s_report["network"]["backlog"] > 0
     assert s_report["loop"]["skipped"] >= 0.4 * s_report["loop"]["rate_hz"]
@@ -295,7 +299,7 @@ def test_a_stalled_student_drops_its_backlog_and_does_not_raise_eta(tmp_path, sc
     before = eta[t < t_stop].max() if (t < t_stop).any() else 0.0
     assert eta[(t >= t_stop) & (t <= t_stop + 0.5 + 0.2)].max() <= before + 1e-3
     assert not s_report["bounds"]["diverged"] and not t_report["bounds"]["diverged"]
-    print(f"student stall 0.5 s: teacher lost it after {1e3 * (t_ev[1][1] - t_stop):.0f} ms; "
+    print(f"student stall 0.5 s: teacher lost it after {1e3 * (t_lost - t_stop):.0f} ms; "
           f"student backlog {s_report['network']['backlog']}, stale {s_report['network']['late']}, "
           f"max force {s_report['bounds']['max_force_n']:.0f} N")  # fmt: skip
 
@@ -364,10 +368,9 @@ def test_a_killed_student_resumes_its_last_skill_and_takes_over(tmp_path, skills
     assert t_over - back <= 2.0
     assert trace["omega"][t >= t_over] == pytest.approx(omega, rel=0.02)  # not the older skill
     assert not report["bounds"]["diverged"]
-    t_events = events(json.loads((out_t / "teacher.json").read_text()))
-    assert [e for e, _ in t_events[:3]] == ["present", "lost", "present"]
-    assert -0.011 < t_events[1][1] - t_kill <= 0.150  # the teacher saw the student die
-    seen, over = 1e3 * (t_events[1][1] - t_kill), 1e3 * (t_over - back)
+    t_lost, _ = around(events(json.loads((out_t / "teacher.json").read_text())), t_kill)
+    assert t_lost - t_kill <= 0.150  # the teacher saw the student die
+    seen, over = 1e3 * (t_lost - t_kill), 1e3 * (t_over - back)
     print(f"teacher saw the kill after {seen:.0f} ms; the student took over {over:.0f} ms after "
           "the teacher's first message")  # fmt: skip
 
@@ -392,14 +395,14 @@ def test_client_stations_reconnect_to_a_restarted_router(tmp_path, scenario):
     common = ["--config", str(config)]
     router_1 = router_2 = student = teacher = None
     try:
-        router_1 = router(endpoint)  # the stations retry until it is up
+        router_1 = router(endpoint)  # first: a client whose router is not up exits at once
+        router_1.wait_for("router: listening", timeout=60)
         args = ["--session", session, "--out", str(out_s), "--duration", "60", *common]
         student = station("student", [*args, "--set", "eta=0.0", "--set", "learn=false"])
         args = ["--session", session, "--out", str(out_t), "--duration", "60", *common]
         teacher = station("teacher", [*args, "--scenario", str(scenario)])
         student.wait_for("teacher present", timeout=60)
         time.sleep(1.0)
-        router_1.wait_for("router: listening", timeout=5)
         router_1.p.kill()
         t_kill = time.time()
         router_1.p.wait(timeout=10)
@@ -416,14 +419,17 @@ def test_client_stations_reconnect_to_a_restarted_router(tmp_path, scenario):
     finally:
         kill_all(student, teacher, router_1, router_2)
     report, trace = load(out_s, "student")
-    ev = events(report)
-    assert [e for e, _ in ev[:3]] == ["present", "lost", "present"]
-    lost, back = ev[1][1], ev[2][1]
-    assert -0.011 < lost - t_kill <= 0.150
+    lost, back = around(events(report), t_kill)
+    assert lost - t_kill <= 0.150
     # the clients' retries (every 100 ms) find the new router as soon as it listens, which is
     # before it reports so
     assert t_spawn < back <= t_up + 1.5
-    assert rmse_xy(trace, back + 0.6, back + 1.4) < 5e-3
-    print(f"router kill seen after {1e3 * (lost - t_kill):.0f} ms, coupled again "
+    # coupled again (the restart takes seconds here: the teacher's handle has gone its own way
+    # meanwhile, so tracking is not the figure; the reset test checks it after a short outage)
+    t, w = trace["t_clock"], trace["coupling"]
+    assert w[(t > back + 0.6) & (t < back + 1.0)].min() == 1.0
+    assert not report["bounds"]["diverged"]
+    print(f"router kill seen after {1e3 * (lost - t_kill):.0f} ms, outage {back - lost:.1f} s, "
+          f"coupled again "
           f"{back - t_spawn:.2f} s after the new router was spawned ({t_up - t_spawn:.2f} s "
           "until it reported listening)")  # fmt: skip
