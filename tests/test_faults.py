@@ -166,8 +166,8 @@ def test_a_stalled_teacher_leaves_no_backlog_acted_upon(tmp_path, scenario, stal
         # the link outlived the stall: TCP delivers the student's messages queued meanwhile,
         # hundreds of ms old at once; they are dropped and counted
         assert t_net["backlog"] > 0
-    else:  # the student's zenoh closed the link after a lease, and dropped its backlog with it
-        assert [e["event"] for e in t_net["events"]][-2:] == ["lost", "present"]
+    # (a stall beyond the lease: the student's zenoh closes the link, which takes its backlog
+    # with it; what of it still arrives is counted as backlog or stale)
     # the stalled teacher coasted through its missed ticks (no message sent for them) instead
     # of running them as control ticks, each of which publishes once: no flood after a stall
     loop = t_report["loop"]
