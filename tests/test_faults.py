@@ -298,9 +298,9 @@ def test_client_stations_reconnect_to_a_restarted_router(tmp_path, scenario):
     port, session = free_tcp_port(), session_name()
     endpoint = loopback_endpoint(port)
     config = tmp_path / "client.toml"
-    config.write_text(f'[zenoh]\nmode = "client"\nconnect = ["{endpoint}"]\n')
+    config.write_text('[zenoh]\nmode = "client"\n')  # the router's endpoint from --connect
     out_s, out_t = tmp_path / "s", tmp_path / "t"
-    common = ["--config", str(config)]
+    common = ["--config", str(config), "--connect", endpoint]
     router_1 = router_2 = student = teacher = None
     try:
         router_1 = router(endpoint)  # first: a client whose router is not up exits at once
