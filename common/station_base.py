@@ -67,7 +67,7 @@ class PeerLink:
         self.cfg = link
         self.clock = clock
         # the peer's message kind: "student"/"teacher", "rolling_…" for the rolling stations
-        self.receiver = Receiver(protocol + peer_of(role), limits)
+        self.receiver = Receiver(protocol + peer_of(role), limits, link.act_on_age_s)
         self.auth = LinkAuth(role, peer_of(role), transport.session_name, transport.session_key)
         self.auth_counts = dict.fromkeys(AUTH_REJECTIONS, 0)
         self.monitor = PeerMonitor(1e-3 * link.peer_timeout_ms)

@@ -74,3 +74,8 @@ TlsOpt = Annotated[
         "certificate name, session.key for the frames' HMAC.",
     ),
 ]
+
+ResumeOpt = Annotated[
+    bool,
+    typer.Option(help="Start from the last skill saved in --skills (after a crash or a stop)."),
+]

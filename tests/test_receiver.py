@@ -71,8 +71,10 @@ def test_stats_keys():
         "duplicates",
         "reordered",
         "late",
+        "backlog",
         "mean_delay_ms",
         "p99_delay_ms",
+        "max_delay_ms",
         "counts",
     }
     assert set(stats["counts"]) == set(REJECTIONS)
