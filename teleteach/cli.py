@@ -389,6 +389,7 @@ def bench(
 
 
 app.command("roll-eval")(roll_eval)
+import teleteach.cli_link  # noqa: E402, F401  (registers record and replay on app)
 
 
 def main() -> None:  # pragma: no cover - console entry point

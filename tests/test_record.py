@@ -1,0 +1,320 @@
+"""Recording the link into MCAP and replaying it into a student: the file format in process
+(written, read back, cut short, refused), a replay of an in-process run, and a recorder process
+beside two real stations over Zenoh, then replayed."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.writer import Writer
+from typer.testing import CliRunner
+
+from common.lockstep import run_lockstep
+from common.loop import LoopStats
+from common.messages import TeacherState, encode
+from common.netutil import free_tcp_port, loopback_endpoint
+from common.scenario import load_scenario
+from common.transport import InprocBus
+from student_station.config import StudentConfig
+from student_station.station import StudentStation
+from teacher_station.config import TeacherConfig
+from teacher_station.station import TeacherStation
+from teleteach.cli import app
+from teleteach.demo import _demo_results, station_command
+from teleteach.recording import RecordingError, RecordingWriter, read_recording
+from teleteach.replay import LEAD_S, replay
+from tests.test_zenoh_stations import Proc, session_name
+
+TINY = """name = "tiny"
+center = [0.45, 0.0]
+[[skill]]
+name = "S1"
+omega = 2.4
+demo = {demo}
+hands_off = 1.0
+x  = {{ mean = 0.0,   cos = [0.08], sin = [0.0] }}
+y  = {{ mean = 0.0,   cos = [0.0],  sin = [-0.08] }}
+fz = {{ mean = -12.0, cos = [6.0],  sin = [0.0] }}
+"""
+
+
+def tiny_scenario(tmp_path: Path, demo_s: float) -> Path:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.format(demo=demo_s))
+    return path
+
+
+def teacher_frame(seq: int, t: float) -> bytes:
+    x = np.array([0.45 + 0.01 * np.sin(t), 0.0, 0.2])
+    return encode(TeacherState(seq, t, x, np.zeros(3), np.array([0.0, 0.0, -5.0])))
+
+
+def write_synthetic(path: Path, n: int, chunk_bytes: int = 256 * 1024, close: bool = True):
+    """``n`` teacher and ``n`` student frames at 1 kHz, received 2 ms after sending; the
+    student's frames are foreign bytes (not msgpack). Returns the writer and the frames."""
+    writer = RecordingWriter(path, "s1", {"connect": "tcp/127.0.0.1:1"}, chunk_bytes)
+    t0 = 1.7e9
+    sent = []
+    for i in range(n):
+        t = t0 + i * 1e-3
+        frame = teacher_frame(i, t)
+        writer.add("teacher", int(round((t + 2e-3) * 1e9)), frame)
+        writer.add("student", int(round((t + 2e-3) * 1e9)), b"\xc1garbage")
+        sent.append((t, frame))
+    if close:
+        writer.close()
+    return writer, sent
+
+
+def test_a_recording_reads_back_with_its_stamps_and_bytes(tmp_path):
+    path = tmp_path / "rec.mcap"
+    writer, sent = write_synthetic(path, 3000)
+    rec = read_recording(path)
+    assert rec.complete and rec.session == "s1" and rec.metadata["connect"] == "tcp/127.0.0.1:1"
+    teacher = rec.messages["teacher"]
+    assert [m.data for m in teacher] == [frame for _, frame in sent]  # the exact bytes
+    assert [m.sequence for m in teacher] == list(range(3000))
+    # publish_time is the sender's t, log_time the receive time, 2 ms later
+    lags = [(m.log_time_ns - m.publish_time_ns) * 1e-6 for m in teacher]
+    assert min(lags) == pytest.approx(2.0, abs=1e-3) and max(lags) == pytest.approx(2.0, abs=1e-3)
+    assert teacher[0].publish_time_ns == pytest.approx(sent[0][0] * 1e9, abs=500)
+    # a frame without a sender time is stamped with its receive time, sequence 0
+    student = rec.messages["student"]
+    assert len(student) == 3000
+    assert all(m.publish_time_ns == m.log_time_ns and m.sequence == 0 for m in student)
+    # zstd chunks: well under the raw bytes
+    raw = sum(len(f) for _, f in sent)
+    assert path.stat().st_size < 0.5 * raw
+
+
+def test_a_cut_recording_reads_up_to_its_last_whole_chunk(tmp_path):
+    path = tmp_path / "cut.mcap"
+    writer, sent = write_synthetic(path, 6000, chunk_bytes=32 * 1024, close=False)
+    writer.flush()
+    whole = path.read_bytes()
+    cut = tmp_path / "cut2.mcap"
+    cut.write_bytes(whole[: len(whole) - 3000])  # ends inside a chunk
+    rec = read_recording(cut)
+    assert not rec.complete
+    got = [m.data for m in rec.messages["teacher"]]
+    assert 0 < len(got) < 6000
+    assert got == [frame for _, frame in sent[: len(got)]]  # a prefix, intact
+    assert len(got) >= 6000 - 2 * 32 * 1024 // 150  # at most about two chunks lost
+
+
+def test_a_killed_recorder_leaves_a_readable_file(tmp_path):
+    # a writer process killed (SIGKILL) while it writes: no summary, complete chunks readable
+    path = tmp_path / "killed.mcap"
+    code = (
+        "import msgpack\n"
+        "from teleteach.recording import RecordingWriter\n"
+        f"w = RecordingWriter({str(path)!r}, 's1', chunk_bytes=16 * 1024)\n"
+        "i = 0\n"
+        "while True:\n"
+        "    frame = msgpack.packb({'seq': i, 't': 1.7e9 + i * 1e-3, 'x': [0.45, 0.0, 0.2]})\n"
+        "    w.add('teacher', 1_700_000_000_000_000_000 + i * 1_000_000, frame)\n"
+        "    i += 1\n"
+        "    if i % 500 == 0:\n"
+        "        w.flush()\n"
+        "        print(i, flush=True)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:  # until some chunks are on disk
+            if int(line) >= 3000:
+                break
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    rec = read_recording(path)
+    seqs = [m.sequence for m in rec.messages["teacher"]]
+    assert not rec.complete and len(seqs) >= 1000
+    assert seqs == list(range(len(seqs)))
+
+
+def test_bad_and_foreign_files_are_refused_naming_the_file(tmp_path):
+    missing = tmp_path / "missing.mcap"
+    with pytest.raises(RecordingError, match="missing.mcap"):
+        read_recording(missing)
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"this is not an mcap file at all" * 10)
+    with pytest.raises(RecordingError, match=r"junk.mcap: not an MCAP file"):
+        read_recording(junk)
+    foreign = tmp_path / "foreign.mcap"
+    with foreign.open("wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="x")
+        ch = w.register_channel("/tf", "cdr", 0)
+        w.add_message(ch, 1, b"\x00", 1)
+        w.finish()
+    with pytest.raises(RecordingError, match=r"foreign.mcap: not a teleteach recording"):
+        read_recording(foreign)
+    result = CliRunner().invoke(app, ["replay", str(foreign), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "foreign.mcap" in result.output
+    empty = tmp_path / "empty.mcap"  # a teleteach file in which the teacher never spoke
+    RecordingWriter(empty, "s1").close()
+    result = CliRunner().invoke(app, ["replay", str(empty), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "empty.mcap" in result.output and "no teacher" in result.output
+
+
+def test_a_rolling_recording_is_refused(tmp_path):
+    path = tmp_path / "rolling.mcap"
+    w = RecordingWriter(path, "s1")
+    w.add("teacher", 1, b"\x82\xa1k\xafrolling_teacher\xa1v\x02")
+    w.close()
+    with pytest.raises(RecordingError, match="periodic scenarios only"):
+        replay(path, tmp_path / "o", load_scenario(tiny_scenario(tmp_path, 2.0)), StudentConfig())
+
+
+class Tap:
+    """The student's end of an in-process bus, writing each frame it receives to a recording
+    with the student's clock as the receive time."""
+
+    def __init__(self, end, writer: RecordingWriter, clock):
+        self.end, self.writer, self.clock = end, writer, clock
+
+    def publish(self, payload: bytes) -> None:
+        self.writer.add("student", int(round(self.clock() * 1e9)), payload)
+        self.end.publish(payload)
+
+    def drain(self) -> list[bytes]:
+        frames = self.end.drain()
+        for frame in frames:
+            self.writer.add("teacher", int(round(self.clock() * 1e9)), frame)
+        return frames
+
+    def peer_token_alive(self):
+        return None
+
+    def close(self) -> None:
+        pass
+
+
+def test_replay_of_an_inproc_run_learns_the_same_frequency(tmp_path):
+    scn = load_scenario(tiny_scenario(tmp_path, 3.0))
+    path = tmp_path / "inproc.mcap"
+    writer = RecordingWriter(path, "inproc")
+    bus = InprocBus()
+    teacher = TeacherStation(TeacherConfig(), scn, bus.end("teacher"))
+    tap = Tap(bus.end("student"), writer, lambda: 0.0)
+    student = StudentStation(StudentConfig(), tap)
+    tap.clock = student.clock
+    # the student waits for the teacher as a live one does (and as the replay starts it)
+    lead = int(LEAD_S * 1000)
+    run_lockstep([student], bus.flush, lead, [LoopStats(1e3)])
+    teacher.clock_origin = student.clock()  # one clock for both
+    n = int(scn.duration_s * 1000)
+    run_lockstep([teacher, student], bus.flush, n, [LoopStats(1e3), LoopStats(1e3)])
+    writer.close()
+    from teleteach.results import skills_from_trace
+
+    live = skills_from_trace(scn, student.trace.arrays(), teacher.scenario_t0_clock)
+    results = replay(path, tmp_path / "replay", scn, StudentConfig())
+    assert results["network"]["received"] == results["recording"]["messages"]["teacher"] > 0.9 * n
+    assert results["recording"]["scenario_t0_unix_s"] == pytest.approx(
+        teacher.scenario_t0_clock, abs=2e-3
+    )
+    omega_live, omega_replay = live[0]["omega_learned"], results["skills"][0]["omega_learned"]
+    print(f"Ω in process {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
+    assert omega_replay == pytest.approx(omega_live, rel=0.01)
+    assert json.loads((tmp_path / "replay" / "results.json").read_text())["transport"] == "replay"
+
+
+class Command(Proc):
+    """A ``teleteach`` process whose stderr lines are collected (see :class:`Proc`)."""
+
+    def __init__(self, cmd: list[str]):
+        self.p = subprocess.Popen(
+            cmd,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.log: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+
+def rates_hz(messages, t0_ns: int, t1_ns: int) -> float:
+    inside = [m for m in messages if t0_ns <= m.log_time_ns <= t1_ns]
+    return len(inside) / ((t1_ns - t0_ns) * 1e-9)
+
+
+@pytest.mark.integration
+def test_a_recorder_beside_two_stations_then_replay(tmp_path):
+    demo_s = 6.0
+    scn_path = tiny_scenario(tmp_path, demo_s)
+    scn = load_scenario(scn_path)
+    endpoint, session = loopback_endpoint(free_tcp_port()), session_name()
+    live, rec_path = tmp_path / "live", tmp_path / "link.mcap"
+    procs: list[Command] = []
+    try:
+        recorder = Command(
+            [sys.executable, "-m", "teleteach", "record", "--session", session,
+             "--connect", endpoint, "--out", str(rec_path)]
+        )  # fmt: skip
+        procs.append(recorder)
+        extra = ["--skills", str(live / "skills")]
+        cmds = {
+            role: station_command(role, session, endpoint, scn.duration_s, live, scn_path)
+            for role in ("student", "teacher")
+        }
+        procs.append(Command(cmds["student"] + extra))
+        recorder.wait_for("record: student present", timeout=60)  # before the teacher starts
+        procs.append(Command(cmds["teacher"]))
+        for p in procs[1:]:
+            p.finish(timeout=60)
+        recorder.p.send_signal(signal.SIGTERM)
+        recorder.wait_for("record: wrote", timeout=20)
+        recorder.finish(timeout=10)
+    finally:
+        for p in procs:
+            if p.p.poll() is None:
+                p.p.kill()
+                p.p.wait(timeout=10)
+    rec = read_recording(rec_path)
+    assert rec.complete and rec.session == session
+    teacher = rec.messages["teacher"]
+    # the teacher's stream from its first few messages (its link to the recorder comes up as
+    # it meets the student), then in order
+    seqs = [m.sequence for m in teacher]
+    assert seqs[0] <= 50 and seqs == sorted(set(seqs))
+    # both directions at the stations' 1 kHz while both ran
+    t0_ns, t1_ns = teacher[0].log_time_ns, teacher[-1].log_time_ns
+    assert (t1_ns - t0_ns) * 1e-9 >= scn.duration_s - 0.1
+    # both directions at the rate each station received the other's on the same machine
+    # (a loaded machine loses the same messages for the recorder as for the stations)
+    reports = {r: json.loads((live / f"{r}.json").read_text()) for r in ("teacher", "student")}
+    for role, peer in (("teacher", "student"), ("student", "teacher")):
+        net, loop = reports[peer]["network"], reports[peer]["loop"]
+        peer_rate = net["received"] / loop["wall_s"]
+        print(
+            role,
+            rates_hz(rec.messages[role], t0_ns, t1_ns),
+            peer_rate,
+            reports[role]["network"]["sent"],
+        )
+        assert rates_hz(rec.messages[role], t0_ns, t1_ns) >= 0.95 * peer_rate
+        assert rates_hz(rec.messages[role], t0_ns, t1_ns) <= 1010
+    # the recorder's receive time follows the sender's stamp (loopback)
+    lag_ms = np.median([(m.log_time_ns - m.publish_time_ns) * 1e-6 for m in teacher])
+    assert 0.0 < lag_ms < 5.0
+    live_results = _demo_results(scn, 0, live, 0.0, None)
+    results = replay(rec_path, tmp_path / "replay", scn, StudentConfig())
+    assert results["network"]["received"] == len(teacher)
+    omega_live = live_results["skills"][0]["omega_learned"]
+    omega_replay = results["skills"][0]["omega_learned"]
+    print(f"Ω live {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
+    assert omega_replay == pytest.approx(omega_live, rel=0.01)
