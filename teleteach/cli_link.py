@@ -68,7 +68,8 @@ def record(
     counts = summary["messages"]
     console.print(
         f"record: wrote {out}: {counts['teacher']} teacher and {counts['student']} student "
-        f"messages, {summary['bytes'] / 1e6:.2f} MB, {summary['dropped']} dropped"
+        f"messages, {summary['bytes'] / 1e6:.2f} MB, {summary['dropped']} dropped, "
+        f"{summary['cpu_s']:.1f} s CPU over {summary['wall_s']:.1f} s"
     )
 
 

@@ -60,9 +60,9 @@ class RecordConfig:
 def recorder_zenoh(base: ZenohConfig, listen: tuple[str, ...]) -> ZenohConfig:
     """The recorder's session. Beside peer stations: a peer connecting to ``base.connect`` and
     listening on ``listen``, so that each station, told of it by the one it meets, connects and
-    sends to it directly (a peer does not relay another peer's messages to a peer, and the
-    relay through a station to a client lost half of them on a loaded machine). With a router
-    (``base.mode`` client): the router's client."""
+    sends to it directly (a peer does not relay another peer's messages to a peer, and a
+    station relaying to a client drops what it cannot forward in time: half of the teacher's
+    messages on a loaded machine). With a router (``base.mode`` client): the router's client."""
     if base.mode == "client":
         return ZenohConfig(mode="client", connect=base.connect, retry_ms=base.retry_ms)
     return ZenohConfig(
@@ -156,7 +156,7 @@ class Recorder:
         """Record until ``stop()`` is true or ``cfg.duration_s`` has passed since subscribing;
         finish the file and return :meth:`close`'s summary. ``on_event`` hears "recording"
         once subscribed, then "<role> present" / "<role> gone" from the stations' tokens."""
-        t0 = time.monotonic()
+        t0, cpu0 = time.monotonic(), time.process_time()
         try:
             if self._open(stop):
                 t0 = time.monotonic()
@@ -174,6 +174,7 @@ class Recorder:
         finally:
             summary = self.close()
         summary["wall_s"] = time.monotonic() - t0
+        summary["cpu_s"] = time.process_time() - cpu0  # the whole process: zenoh's threads too
         return summary
 
     def close(self) -> dict:

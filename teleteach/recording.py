@@ -13,7 +13,7 @@ from __future__ import annotations
 import io
 import math
 import struct
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
@@ -64,42 +64,48 @@ def stamps(frame: bytes, log_time_ns: int) -> tuple[int, int]:
     return publish, seq % _U32 if type(seq) is int and seq >= 0 else 0
 
 
-@dataclass
 class RecordingWriter:
     """An MCAP file being written: :meth:`add` one received frame, :meth:`close` to finish.
 
     Not thread-safe: one writer thread owns it. :meth:`flush` hands the buffered bytes to the
-    OS (what a killed process still leaves on disk).
+    OS (what a killed process still leaves on disk). ``counts``: frames added per role.
     """
 
-    path: Path
-    session: str
-    metadata: dict[str, str] = field(default_factory=dict)
-    chunk_bytes: int = CHUNK_BYTES
-    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(ROLES, 0))
-
-    def __post_init__(self) -> None:
-        if self.chunk_bytes < 1024:
-            raise ValueError(f"chunk_bytes must be >= 1024, got {self.chunk_bytes}")
-        self.path = Path(self.path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = self.path.open("wb")
-        self._mcap = Writer(self._fh, chunk_size=self.chunk_bytes, compression=CompressionType.ZSTD)
+    def __init__(
+        self,
+        path: Path,
+        session: str,
+        metadata: dict[str, str] | None = None,
+        chunk_bytes: int = CHUNK_BYTES,
+    ) -> None:
+        if chunk_bytes < 1024:
+            raise ValueError(f"chunk_bytes must be >= 1024, got {chunk_bytes}")
+        self.path = Path(path)
+        self.session = session
+        self.counts = dict.fromkeys(ROLES, 0)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = self.path.open("wb")
+        except OSError as exc:
+            raise RecordingError(
+                f"{self.path}: cannot write the recording ({exc.strerror})"
+            ) from None
+        self._mcap = Writer(self._fh, chunk_size=chunk_bytes, compression=CompressionType.ZSTD)
         self._mcap.start(profile=PROFILE, library="teleteach")
         self._channels = {
             role: self._mcap.register_channel(
-                topic=state_key(self.session, role),
+                topic=state_key(session, role),
                 message_encoding=ENCODING,
                 schema_id=0,
                 metadata={
                     "role": role,
                     "schema_version": str(SCHEMA_VERSION),
-                    "session": self.session,
+                    "session": session,
                 },
             )
             for role in ROLES
         }
-        self._mcap.add_metadata("session", {"session": self.session, **self.metadata})
+        self._mcap.add_metadata("session", {"session": session, **(metadata or {})})
         self._fh.flush()
         self._closed = False
 

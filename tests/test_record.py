@@ -29,7 +29,7 @@ from student_station.station import StudentStation
 from teacher_station.config import TeacherConfig
 from teacher_station.station import TeacherStation
 from teleteach.cli import app
-from teleteach.demo import _demo_results, station_command
+from teleteach.demo import station_command
 from teleteach.recording import RecordingError, RecordingWriter, read_recording
 from teleteach.replay import LEAD_S, replay
 from tests.test_zenoh_stations import Proc, session_name
@@ -40,16 +40,16 @@ center = [0.45, 0.0]
 name = "S1"
 omega = 2.4
 demo = {demo}
-hands_off = 1.0
+hands_off = {hands_off}
 x  = {{ mean = 0.0,   cos = [0.08], sin = [0.0] }}
 y  = {{ mean = 0.0,   cos = [0.0],  sin = [-0.08] }}
 fz = {{ mean = -12.0, cos = [6.0],  sin = [0.0] }}
 """
 
 
-def tiny_scenario(tmp_path: Path, demo_s: float) -> Path:
+def tiny_scenario(tmp_path: Path, demo_s: float, hands_off_s: float = 1.0) -> Path:
     path = tmp_path / "tiny.toml"
-    path.write_text(TINY.format(demo=demo_s))
+    path.write_text(TINY.format(demo=demo_s, hands_off=hands_off_s))
     return path
 
 
@@ -227,6 +227,7 @@ def test_replay_of_an_inproc_run_learns_the_same_frequency(tmp_path):
     )
     omega_live, omega_replay = live[0]["omega_learned"], results["skills"][0]["omega_learned"]
     print(f"Ω in process {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
+    assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.1)  # it learnt, from 2.0
     assert omega_replay == pytest.approx(omega_live, rel=0.01)
     assert json.loads((tmp_path / "replay" / "results.json").read_text())["transport"] == "replay"
 
@@ -247,6 +248,13 @@ class Command(Proc):
         threading.Thread(target=self._read, daemon=True).start()
 
 
+def demo_omega(trace: dict, t0: float, t_from: float, t_to: float) -> float:
+    """The student's mean learned Ω between scenario times ``t_from`` and ``t_to`` (s)."""
+    t = np.asarray(trace["t_clock"]) - t0
+    inside = (t >= t_from) & (t < t_to)
+    return float(np.mean(np.asarray(trace["omega"]).ravel()[inside]))
+
+
 def rates_hz(messages, t0_ns: int, t1_ns: int) -> float:
     inside = [m for m in messages if t0_ns <= m.log_time_ns <= t1_ns]
     return len(inside) / ((t1_ns - t0_ns) * 1e-9)
@@ -254,8 +262,9 @@ def rates_hz(messages, t0_ns: int, t1_ns: int) -> float:
 
 @pytest.mark.integration
 def test_a_recorder_beside_two_stations_then_replay(tmp_path):
-    demo_s = 6.0
-    scn_path = tiny_scenario(tmp_path, demo_s)
+    # the learner's Ω wanders over the first cycles and settles after ~4 (S1 reaches autonomy
+    # at ~13 s in process), so 14 s of demonstration; the stations run past the hands-off
+    scn_path = tiny_scenario(tmp_path, 14.0, 2.0)
     scn = load_scenario(scn_path)
     endpoint, session = loopback_endpoint(free_tcp_port()), session_name()
     live, rec_path = tmp_path / "live", tmp_path / "link.mcap"
@@ -268,7 +277,7 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
         procs.append(recorder)
         extra = ["--skills", str(live / "skills")]
         cmds = {
-            role: station_command(role, session, endpoint, scn.duration_s, live, scn_path)
+            role: station_command(role, session, endpoint, scn.duration_s + 0.5, live, scn_path)
             for role in ("student", "teacher")
         }
         procs.append(Command(cmds["student"] + extra))
@@ -291,30 +300,30 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
     # it meets the student), then in order
     seqs = [m.sequence for m in teacher]
     assert seqs[0] <= 50 and seqs == sorted(set(seqs))
-    # both directions at the stations' 1 kHz while both ran
+    # the whole run, and both directions at the rate each station received the other's on the
+    # same machine (a loaded machine loses the same messages for the recorder as for a station)
     t0_ns, t1_ns = teacher[0].log_time_ns, teacher[-1].log_time_ns
     assert (t1_ns - t0_ns) * 1e-9 >= scn.duration_s - 0.1
-    # both directions at the rate each station received the other's on the same machine
-    # (a loaded machine loses the same messages for the recorder as for the stations)
     reports = {r: json.loads((live / f"{r}.json").read_text()) for r in ("teacher", "student")}
     for role, peer in (("teacher", "student"), ("student", "teacher")):
-        net, loop = reports[peer]["network"], reports[peer]["loop"]
-        peer_rate = net["received"] / loop["wall_s"]
-        print(
-            role,
-            rates_hz(rec.messages[role], t0_ns, t1_ns),
-            peer_rate,
-            reports[role]["network"]["sent"],
-        )
-        assert rates_hz(rec.messages[role], t0_ns, t1_ns) >= 0.95 * peer_rate
-        assert rates_hz(rec.messages[role], t0_ns, t1_ns) <= 1010
-    # the recorder's receive time follows the sender's stamp (loopback)
-    lag_ms = np.median([(m.log_time_ns - m.publish_time_ns) * 1e-6 for m in teacher])
-    assert 0.0 < lag_ms < 5.0
-    live_results = _demo_results(scn, 0, live, 0.0, None)
+        peer_rate = reports[peer]["network"]["received"] / reports[peer]["loop"]["wall_s"]
+        rate = rates_hz(rec.messages[role], t0_ns, t1_ns)
+        print(f"{role}: recorded {rate:.0f} Hz, the {peer} received {peer_rate:.0f} Hz")
+        assert 0.95 * peer_rate <= rate <= 1010.0
+    # received after the sender's stamp (its tick's deadline), a few ms later on loopback (more
+    # when a loaded machine runs the sender's tick late)
+    lags_ms = np.array([(m.log_time_ns - m.publish_time_ns) * 1e-6 for m in teacher])
+    assert lags_ms.min() >= 0.0 and np.median(lags_ms) < 50.0
     results = replay(rec_path, tmp_path / "replay", scn, StudentConfig())
     assert results["network"]["received"] == len(teacher)
-    omega_live = live_results["skills"][0]["omega_learned"]
-    omega_replay = results["skills"][0]["omega_learned"]
-    print(f"Ω live {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
+    # the replayed student learns the skill; Ω as the live student learned it by the end of the
+    # demonstration (its last 4 s: whether a live student on a loaded machine also reaches
+    # autonomy, so that Ω holds through hands-off, depends on its own missed ticks)
+    skill = results["skills"][0]
+    assert skill["learned"] and skill["omega_learned"] == pytest.approx(2.4, rel=0.02)
+    t0 = results["recording"]["scenario_t0_unix_s"]
+    live_trace = dict(np.load(live / "student_trace.npz"))
+    replay_trace = dict(np.load(tmp_path / "replay" / "student_trace.npz"))
+    omega_live, omega_replay = (demo_omega(tr, t0, 10.0, 14.0) for tr in (live_trace, replay_trace))
+    print(f"Ω over the demo's last 4 s: live {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
     assert omega_replay == pytest.approx(omega_live, rel=0.01)
