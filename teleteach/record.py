@@ -8,6 +8,7 @@ full queue drops and counts); a writer thread drains the queue into the file
 from __future__ import annotations
 
 import queue
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -20,6 +21,7 @@ from common.zenoh_link import PeerWatch, ZenohConfig, open_session, subscribe_by
 from teleteach.recording import CHUNK_BYTES, RecordingError, RecordingWriter
 
 _STOP = None  # the writer thread's end-of-queue marker
+_SWITCH_S = 2e-4  # the GIL's switch interval while recording, s
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,11 @@ class Recorder:
         finish the file and return :meth:`close`'s summary. ``on_event`` hears "recording"
         once subscribed, then "<role> present" / "<role> gone" from the stations' tokens."""
         t0, cpu0 = time.monotonic(), time.process_time()
+        # a zenoh callback waits for the GIL until the thread holding it reaches the switch
+        # interval (5 ms by default): the writer thread, busy with a backlog, would hold each
+        # callback that long
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(_SWITCH_S)
         try:
             if self._open(stop):
                 t0 = time.monotonic()
@@ -172,6 +179,7 @@ class Recorder:
                             on_event(f"{role} {'present' if seen[role] else 'gone'}")
                     time.sleep(poll_s)
         finally:
+            sys.setswitchinterval(switch)
             summary = self.close()
         summary["wall_s"] = time.monotonic() - t0
         summary["cpu_s"] = time.process_time() - cpu0  # the whole process: zenoh's threads too

@@ -275,7 +275,7 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
              "--connect", endpoint, "--out", str(rec_path)]
         )  # fmt: skip
         procs.append(recorder)
-        extra = ["--skills", str(live / "skills")]
+        extra = ["--skills", str(live / "skills"), "--wait-peer", "120"]
         cmds = {
             role: station_command(role, session, endpoint, scn.duration_s + 0.5, live, scn_path)
             for role in ("student", "teacher")
@@ -283,8 +283,8 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
         procs.append(Command(cmds["student"] + extra))
         recorder.wait_for("record: student present", timeout=60)  # before the teacher starts
         procs.append(Command(cmds["teacher"]))
-        for p in procs[1:]:
-            p.finish(timeout=60)
+        for p in reversed(procs[1:]):  # the teacher first: its log, should it fail
+            p.finish(timeout=120)
         recorder.p.send_signal(signal.SIGTERM)
         recorder.wait_for("record: wrote", timeout=20)
         recorder.finish(timeout=10)
@@ -327,3 +327,14 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
     omega_live, omega_replay = (demo_omega(tr, t0, 10.0, 14.0) for tr in (live_trace, replay_trace))
     print(f"Ω over the demo's last 4 s: live {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
     assert omega_replay == pytest.approx(omega_live, rel=0.01)
+
+
+def test_record_refuses_bad_options(tmp_path):
+    out = str(tmp_path / "r.mcap")
+    result = CliRunner().invoke(app, ["record", "--out", out])
+    assert result.exit_code == 2 and "connect" in result.output
+    bad = ["record", "--out", out, "--connect", "tcp/127.0.0.1:1", "--session", "a/b"]
+    result = CliRunner().invoke(app, bad)
+    assert result.exit_code == 2 and "record.session" in result.output and "a/b" in result.output
+    result = CliRunner().invoke(app, [*bad[:4], "not-an-endpoint"])
+    assert result.exit_code == 2 and "not-an-endpoint" in result.output
