@@ -62,9 +62,9 @@ class RecordConfig:
 def recorder_zenoh(base: ZenohConfig, listen: tuple[str, ...]) -> ZenohConfig:
     """The recorder's session. Beside peer stations: a peer connecting to ``base.connect`` and
     listening on ``listen``, so that each station, told of it by the one it meets, connects and
-    sends to it directly (a peer does not relay another peer's messages to a peer, and a
-    station relaying to a client drops what it cannot forward in time: half of the teacher's
-    messages on a loaded machine). With a router (``base.mode`` client): the router's client."""
+    sends to it directly (a peer does not relay another peer's messages to a peer; a client of
+    the student would load the student's process with the teacher's stream). With a router
+    (``base.mode`` client): the router's client."""
     if base.mode == "client":
         return ZenohConfig(mode="client", connect=base.connect, retry_ms=base.retry_ms)
     return ZenohConfig(
