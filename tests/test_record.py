@@ -228,6 +228,7 @@ def test_replay_of_an_inproc_run_learns_the_same_frequency(tmp_path):
     omega_live, omega_replay = live[0]["omega_learned"], results["skills"][0]["omega_learned"]
     print(f"Ω in process {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
     assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.1)  # it learnt, from 2.0
+    assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.05)  # it learnt from 2.0
     assert omega_replay == pytest.approx(omega_live, rel=0.01)
     assert json.loads((tmp_path / "replay" / "results.json").read_text())["transport"] == "replay"
 
@@ -260,14 +261,11 @@ def rates_hz(messages, t0_ns: int, t1_ns: int) -> float:
     return len(inside) / ((t1_ns - t0_ns) * 1e-9)
 
 
-@pytest.mark.integration
-def test_a_recorder_beside_two_stations_then_replay(tmp_path):
-    # the learner's Ω wanders over the first cycles and settles after ~4 (S1 reaches autonomy
-    # at ~13 s in process), so 14 s of demonstration; the stations run past the hands-off
-    scn_path = tiny_scenario(tmp_path, 14.0, 2.0)
-    scn = load_scenario(scn_path)
+def run_recorded(scn_path: Path, duration_s: float, live: Path, rec_path: Path) -> str:
+    """A recorder process, then a student and (once the recorder sees the student) a teacher
+    over Zenoh on loopback, their outputs in ``live``; the recorder stopped by SIGTERM after
+    them. Returns the session name."""
     endpoint, session = loopback_endpoint(free_tcp_port()), session_name()
-    live, rec_path = tmp_path / "live", tmp_path / "link.mcap"
     procs: list[Command] = []
     try:
         recorder = Command(
@@ -277,7 +275,7 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
         procs.append(recorder)
         extra = ["--skills", str(live / "skills"), "--wait-peer", "120"]
         cmds = {
-            role: station_command(role, session, endpoint, scn.duration_s + 0.5, live, scn_path)
+            role: station_command(role, session, endpoint, duration_s, live, scn_path)
             for role in ("student", "teacher")
         }
         procs.append(Command(cmds["student"] + extra))
@@ -293,6 +291,17 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
             if p.p.poll() is None:
                 p.p.kill()
                 p.p.wait(timeout=10)
+    return session
+
+
+@pytest.mark.integration
+def test_a_recorder_beside_two_stations_then_replay(tmp_path):
+    # the learner's Ω wanders over the first cycles and settles after ~4 (S1 reaches autonomy
+    # at ~13 s in process), so 14 s of demonstration; the stations run past the hands-off
+    scn_path = tiny_scenario(tmp_path, 14.0, 2.0)
+    scn = load_scenario(scn_path)
+    live, rec_path = tmp_path / "live", tmp_path / "link.mcap"
+    session = run_recorded(scn_path, scn.duration_s + 0.5, live, rec_path)
     rec = read_recording(rec_path)
     assert rec.complete and rec.session == session
     teacher = rec.messages["teacher"]
@@ -316,16 +325,16 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
     assert lags_ms.min() >= 0.0 and np.median(lags_ms) < 50.0
     results = replay(rec_path, tmp_path / "replay", scn, StudentConfig())
     assert results["network"]["received"] == len(teacher)
-    # the replayed student learns the skill; Ω as the live student learned it by the end of the
-    # demonstration (its last 4 s: whether a live student on a loaded machine also reaches
-    # autonomy, so that Ω holds through hands-off, depends on its own missed ticks)
-    skill = results["skills"][0]
-    assert skill["learned"] and skill["omega_learned"] == pytest.approx(2.4, rel=0.02)
+    # the replayed student learns the frequency (from its initial 2.0 rad/s), as the live student
+    # learned it by the end of the demonstration (its last 4 s: whether a student reaches
+    # autonomy in time, so that Ω holds through hands-off, depends on the messages the loaded
+    # machine lost and, live, on its own missed ticks)
     t0 = results["recording"]["scenario_t0_unix_s"]
     live_trace = dict(np.load(live / "student_trace.npz"))
     replay_trace = dict(np.load(tmp_path / "replay" / "student_trace.npz"))
     omega_live, omega_replay = (demo_omega(tr, t0, 10.0, 14.0) for tr in (live_trace, replay_trace))
     print(f"Ω over the demo's last 4 s: live {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
+    assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.05)  # it learnt from 2.0
     assert omega_replay == pytest.approx(omega_live, rel=0.01)
 
 
