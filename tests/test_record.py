@@ -227,7 +227,6 @@ def test_replay_of_an_inproc_run_learns_the_same_frequency(tmp_path):
     )
     omega_live, omega_replay = live[0]["omega_learned"], results["skills"][0]["omega_learned"]
     print(f"Ω in process {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
-    assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.1)  # it learnt, from 2.0
     assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.05)  # it learnt from 2.0
     assert omega_replay == pytest.approx(omega_live, rel=0.01)
     assert json.loads((tmp_path / "replay" / "results.json").read_text())["transport"] == "replay"
