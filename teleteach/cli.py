@@ -17,7 +17,7 @@ from common.scenario import default_scenario_path, load_scenario
 from student_station.config import StudentConfig
 from teacher_station.config import TeacherConfig
 from teleteach.cli_helpers import _dashboard, _fail, _impairment, _run_station, _tdpa_sets, console
-from teleteach.cli_link import certs, router
+from teleteach.cli_link import certs, record, replay, router
 from teleteach.cli_options import (
     ConfigOpt,
     ConnectOpt,
@@ -379,6 +379,8 @@ def bench(
 app.command("roll-eval")(roll_eval)
 app.command()(certs)
 app.command()(router)
+app.command()(record)
+app.command()(replay)
 
 
 def main() -> None:  # pragma: no cover - console entry point
