@@ -10,7 +10,9 @@ its own recording stream, at a lower CPU priority than the stations.
 
 Frame: ``<IBBdd`` (body length, role index, kind, t_sim, t_wall) then float32 values: kind
 ``s`` scalars in ``scalar_paths`` order (NaN: not in this row), ``a`` the arm's points, its
-contact point and force (NaN: none), ``d`` a DMP cycle's x-y points, ``q`` the end.
+contact point and force (NaN: none), ``d`` a DMP cycle's x-y points, ``q`` the end; with the
+rolling profile (:mod:`common.dashboard_rolling`) also ``p`` the pin's two ends, ``h`` the
+dough's profile points and ``t`` a line of the phase's log (UTF-8).
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ _HEAD = struct.Struct("<IBBdd")
 _PIPE_BYTES = 1 << 20  # asked of the kernel for the pipe (F_SETPIPE_SZ)
 _MAX_FRAME = select.PIPE_BUF  # a frame this long is written whole or not at all
 MAX_DMP_POINTS = (_MAX_FRAME - _HEAD.size) // 8  # x-y float32 pairs in one frame
+MAX_PROFILE_POINTS = (_MAX_FRAME - _HEAD.size) // 12  # x-y-z float32 triples in one frame
+MAX_TEXT_BYTES = _MAX_FRAME - _HEAD.size
 _NICE = 10  # the worker's niceness: the stations come first
 _POLL_S = 0.05  # how often the worker reads the pipe (a 1 MiB pipe holds about 40 s)
 
@@ -46,11 +50,18 @@ class RemoteLogger:
     """A station's dashboard logger whose work happens in the worker process (the
     :class:`~common.dashboard_logger.StationLogger` interface a station uses)."""
 
-    def __init__(self, fd: int, role: str, cfg: DashboardConfig, dt: float) -> None:
+    def __init__(
+        self,
+        fd: int,
+        role: str,
+        cfg: DashboardConfig,
+        dt: float,
+        scalar_paths: Sequence[str] | None = None,
+    ) -> None:
         self._fd = fd
         self.role = role
         self._role = ROLES.index(role)
-        self.scalar_paths = DEFAULT_SCALARS[role]
+        self.scalar_paths = DEFAULT_SCALARS[role] if scalar_paths is None else tuple(scalar_paths)
         self._col = {name: i for i, name in enumerate(self.scalar_paths)}
         self._r_scalar = _every(dt, cfg.scalar_hz)
         self._r_spatial = _every(dt, cfg.spatial_hz)
@@ -93,6 +104,22 @@ class RemoteLogger:
             xy = xy[np.linspace(0, len(xy) - 1, MAX_DMP_POINTS).round().astype(int)]
         self._write(b"d", t_sim, t_wall, xy.tobytes())
 
+    def pin(self, t_sim: float, t_wall: float | None, ends: np.ndarray) -> None:
+        """The rolling pin's axis, its two ends (2, 3) [m]."""
+        self._write(b"p", t_sim, t_wall, np.asarray(ends, dtype=np.float32).tobytes())
+
+    def profile(self, t_sim: float, t_wall: float | None, points: np.ndarray) -> None:
+        """The dough's top along the stroke (m, 3) [m], thinned to fit one frame."""
+        pts = np.asarray(points, dtype=np.float32)
+        if len(pts) > MAX_PROFILE_POINTS:
+            pts = pts[np.linspace(0, len(pts) - 1, MAX_PROFILE_POINTS).round().astype(int)]
+        self._write(b"h", t_sim, t_wall, pts.tobytes())
+
+    def phase(self, t_sim: float, t_wall: float | None, text: str) -> None:
+        """One line of the phase's log (cut to fit one frame)."""
+        body = text.encode()[:MAX_TEXT_BYTES].decode(errors="ignore").encode()
+        self._write(b"t", t_sim, t_wall, body)
+
     def _write(self, kind: bytes, t_sim: float, t_wall: float | None, body: bytes) -> None:
         if self._fd < 0:
             return
@@ -114,7 +141,13 @@ class DashboardWorker:
     """The worker process of one station process (``role``, or both stations when None)."""
 
     def __init__(
-        self, cfg: DashboardConfig, session: str, role: str | None, dt: float, ready_s: float = 60
+        self,
+        cfg: DashboardConfig,
+        session: str,
+        role: str | None,
+        dt: float,
+        ready_s: float = 60,
+        profile: str | None = None,
     ) -> None:
         self.roles = ROLES if role is None else (role,)
         read_fd, self._fd = os.pipe()
@@ -125,6 +158,7 @@ class DashboardWorker:
             pass
         os.set_blocking(self._fd, False)
         spec = {"cfg": dataclasses.asdict(cfg), "session": session, "role": role, "dt": dt}
+        spec["profile"] = profile
         cmd = [sys.executable, "-m", "common.dashboard_worker", json.dumps(spec)]
         self.process = subprocess.Popen(
             [*cmd, str(read_fd), str(ready_w)], pass_fds=(read_fd, ready_w), close_fds=True
@@ -138,7 +172,8 @@ class DashboardWorker:
         if not self.enabled:  # off, failed, or too slow: the stations run without it
             _log.warning("Rerun: the dashboard process did not start (%r); dashboard off", answer)
             self.close()
-        self.loggers = {r: RemoteLogger(self._fd, r, cfg, dt) for r in self.roles}
+        paths = _scalar_paths(profile)
+        self.loggers = {r: RemoteLogger(self._fd, r, cfg, dt, paths[r]) for r in self.roles}
 
     def close(self, timeout_s: float = 30.0) -> None:
         """Ask the worker to flush and exit, and wait for it (the .rrd is complete after)."""
@@ -163,6 +198,17 @@ class DashboardWorker:
         return sum(lg.dropped for lg in self.loggers.values())
 
 
+def _scalar_paths(profile: str | None) -> dict:
+    """Each role's scalar paths: the periodic stations' (None) or the rolling ones'."""
+    if profile is None:
+        return DEFAULT_SCALARS
+    from common.dashboard_rolling import PROFILE, ROLLING_SCALARS
+
+    if profile != PROFILE:
+        raise ValueError(f"dashboard profile must be None or {PROFILE!r}, got {profile!r}")
+    return ROLLING_SCALARS
+
+
 def _serve(spec: dict, read_fd: int, ready_fd: int) -> None:
     """The worker: open the stream, log every frame, flush and close at the end."""
     from common.dashboard_logger import StationLogger
@@ -173,13 +219,18 @@ def _serve(spec: dict, read_fd: int, ready_fd: int) -> None:
     except OSError:
         pass
     cfg = DashboardConfig(**spec["cfg"])
-    stream = open_stream(cfg, spec["session"], spec["role"])
+    logger, layout = StationLogger, None
+    if spec.get("profile") is not None:
+        from common.dashboard_rolling import RollingLogger, rolling_blueprint
+
+        logger, layout = RollingLogger, rolling_blueprint()
+    stream = open_stream(cfg, spec["session"], spec["role"], layout=layout)
     os.write(ready_fd, b"ok" if stream is not None else b"off")
     os.close(ready_fd)
     if stream is None:
         return
     roles = ROLES if spec["role"] is None else (spec["role"],)
-    loggers = {ROLES.index(r): StationLogger(stream, r, cfg, spec["dt"]) for r in roles}
+    loggers = {ROLES.index(r): logger(stream, r, cfg, spec["dt"]) for r in roles}
     buf = b""
     # polled, not waited on: a reader blocked on the pipe would be woken by every write, and
     # that wake-up is paid inside the station's control tick
@@ -211,6 +262,7 @@ def _dispatch(buf: bytes, loggers: dict) -> tuple[bytes, bool]:
         if len(buf) - at - _HEAD.size < n:
             break
         body = np.frombuffer(buf, dtype=np.float32, count=n // 4, offset=at + _HEAD.size)
+        raw = buf[at + _HEAD.size : at + _HEAD.size + n] if kind == ord("t") else b""
         at += _HEAD.size + n
         if kind == ord("q"):
             return b"", True
@@ -227,7 +279,22 @@ def _dispatch(buf: bytes, loggers: dict) -> tuple[bytes, bool]:
                 lg.arm(t_sim, t_wall, pts, extra[:3], extra[3:])
         elif kind == ord("d"):
             lg.dmp_cycle(t_sim, body.reshape(-1, 2).astype(np.float64), t_wall)
+        elif kind in _ROLLING_KINDS and hasattr(lg, "pin"):
+            _dispatch_rolling(lg, kind, t_sim, t_wall, body, raw)
     return buf[at:], False
+
+
+_ROLLING_KINDS = (ord("p"), ord("h"), ord("t"))
+
+
+def _dispatch_rolling(lg, kind: int, t_sim: float, t_wall: float, body, raw: bytes) -> None:
+    """A rolling frame to a :class:`~common.dashboard_rolling.RollingLogger`."""
+    if kind == ord("p"):
+        lg.pin(t_sim, t_wall, body.reshape(2, 3).astype(np.float64))
+    elif kind == ord("h"):
+        lg.profile(t_sim, t_wall, body.reshape(-1, 3).astype(np.float64))
+    else:
+        lg.phase(t_sim, t_wall, raw.decode(errors="replace"))
 
 
 if __name__ == "__main__":

@@ -43,7 +43,17 @@ def _loop_config(config: Path | None) -> LoopConfig:
 
 
 def _run_station(
-    role: str, build, session, config, connect, listen, duration, out, wait_peer, rerun="off"
+    role: str,
+    build,
+    session,
+    config,
+    connect,
+    listen,
+    duration,
+    out,
+    wait_peer,
+    rerun="off",
+    profile: str | None = None,
 ):
     from common.zenoh_link import ZenohTransport
     from teleteach.runtime import (
@@ -63,7 +73,7 @@ def _run_station(
     dash_cfg = _dashboard(rerun, config)
     transport = ZenohTransport(role, session, zcfg)
     # the dashboard worker starts before the loop (its process does the Rerun work)
-    worker, loggers = open_dashboard(dash_cfg, session, role, 1.0 / loop_cfg.rate_hz)
+    worker, loggers = open_dashboard(dash_cfg, session, role, 1.0 / loop_cfg.rate_hz, profile)
     try:
         station, default_duration = build(transport, loggers.get(role))
         limits = RunLimits(duration if duration is not None else default_duration, wait_peer)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,9 +23,13 @@ from student_station.rolling.config import RollingStudentConfig
 from student_station.rolling.station import RollingStudentStation
 from teacher_station.config import TeacherConfig
 from teacher_station.rolling.station import RollingTeacherStation
-from teleteach.runtime import incoming_impairment
+from teleteach.runtime import close_dashboard, incoming_impairment, open_dashboard
+
+if TYPE_CHECKING:
+    from common.dashboard import DashboardConfig
 
 ROLL = 3
+DASHBOARD_PROFILE = "rolling"  # common.dashboard_rolling.PROFILE (not imported: it loads rerun)
 
 
 def kalman_figures(trace: dict) -> dict:
@@ -69,24 +74,34 @@ def run_rolling_inproc(
     netem: NetemProfile | None = None,
     net_seed: int = 0,
     max_s: float = 400.0,
+    dashboard: DashboardConfig | None = None,
+    session: str = "inproc",
 ) -> tuple[RollingTeacherStation, RollingStudentStation, dict]:
-    """Both rolling stations in lockstep over the in-memory bus until the scenario is done."""
+    """Both rolling stations in lockstep over the in-memory bus until the scenario is done.
+    ``dashboard``: Rerun logging of both into one recording named ``session``."""
     bus = InprocBus()
-    teacher = RollingTeacherStation(
-        teacher_cfg, scn, bus.end("teacher"),
-        impairment=incoming_impairment(netem, "teacher", net_seed),
-    )  # fmt: skip
-    student = RollingStudentStation(
-        student_cfg, scn, bus.end("student"),
-        impairment=incoming_impairment(netem, "student", net_seed),
-    )  # fmt: skip
-    stats = [LoopStats(1.0 / teacher.dt), LoopStats(1.0 / student.dt)]
-    chunk = 1000
-    t0 = time.perf_counter()
-    while not (student.finished and teacher.finished) and student.sim_time() < max_s:
-        run_lockstep([teacher, student], bus.flush, chunk, stats)
-        student.check()
-    wall = time.perf_counter() - t0
+    dt = teacher_cfg.scene.timestep_s
+    worker, loggers = open_dashboard(dashboard, session, None, dt, DASHBOARD_PROFILE)
+    try:
+        teacher = RollingTeacherStation(
+            teacher_cfg, scn, bus.end("teacher"),
+            impairment=incoming_impairment(netem, "teacher", net_seed),
+            dashboard=loggers.get("teacher"),
+        )  # fmt: skip
+        student = RollingStudentStation(
+            student_cfg, scn, bus.end("student"),
+            impairment=incoming_impairment(netem, "student", net_seed),
+            dashboard=loggers.get("student"),
+        )  # fmt: skip
+        stats = [LoopStats(1.0 / teacher.dt), LoopStats(1.0 / student.dt)]
+        chunk = 1000
+        t0 = time.perf_counter()
+        while not (student.finished and teacher.finished) and student.sim_time() < max_s:
+            run_lockstep([teacher, student], bus.flush, chunk, stats)
+            student.check()
+        wall = time.perf_counter() - t0  # the run itself, not the dashboard's last flush
+    finally:
+        close_dashboard(worker, loggers)
     return teacher, student, {"wall_s": wall, "sim_s": student.sim_time()}
 
 

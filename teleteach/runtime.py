@@ -175,16 +175,21 @@ def _json_default(value):
 
 
 def open_dashboard(
-    cfg: DashboardConfig | None, session: str, role: str | None, dt: float
+    cfg: DashboardConfig | None,
+    session: str,
+    role: str | None,
+    dt: float,
+    profile: str | None = None,
 ) -> tuple[object | None, dict]:
     """The dashboard worker process and a logger per station this process runs (``role``, or
     both if None); nothing when off. Started before the loop: the loggers only write to a
-    pipe, the worker does the Rerun work (:mod:`common.dashboard_worker`)."""
+    pipe, the worker does the Rerun work (:mod:`common.dashboard_worker`). ``profile``: None
+    for the periodic stations, ``"rolling"`` for P2's (:mod:`common.dashboard_rolling`)."""
     if cfg is None or not cfg.enabled:
         return None, {}
     from common.dashboard_worker import DashboardWorker
 
-    worker = DashboardWorker(cfg, session, role, dt)
+    worker = DashboardWorker(cfg, session, role, dt, profile=profile)
     if not worker.enabled:
         return None, {}
     return worker, worker.loggers

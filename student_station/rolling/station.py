@@ -54,6 +54,7 @@ class RollingStudentStation(StationClock):
         transport: Transport,
         impairment: Impairment | None = None,
         trace_capacity: int = 400_000,
+        dashboard=None,
     ) -> None:
         self.cfg, self.scenario = cfg, scenario
         self.arm = RollingArm(cfg.arm_for(scenario), scenario.center, cfg.hover_above(scenario, 0))
@@ -74,6 +75,11 @@ class RollingStudentStation(StationClock):
         self.u_dev = np.zeros(3)  # the operator's device output u (P2 (22)), as received
         self._x_hold = self.arm.robot.x.copy()
         self._finishing: tuple[threading.Thread, list] | None = None  # a phase's end, learning
+        self.dashboard = None  # Rerun logging (common.dashboard_rolling), decimated; it only reads
+        if dashboard is not None:  # imported only then: it loads rerun
+            from student_station.rolling.dashboard_feed import StudentDashboardFeed
+
+            self.dashboard = StudentDashboardFeed(dashboard, scenario, self.dt)
 
     # -- one tick ---------------------------------------------------------------------------
     def tick(self) -> None:
@@ -97,6 +103,8 @@ class RollingStudentStation(StationClock):
         timer.lap(MESSAGING)
         if self.trace.due():
             self._record(t)
+        if self.dashboard is not None:
+            self.dashboard(self, t)
         timer.lap(LOGGING)
         timer.end()
         self.k += 1

@@ -48,6 +48,7 @@ class RollingTeacherStation(StationClock):
         impairment: Impairment | None = None,
         trace_capacity: int = 400_000,
         pause_s: float = 0.5,
+        dashboard=None,
     ) -> None:
         self.cfg, self.scenario = cfg, scenario
         self.haptic = haptic if haptic is not None else HapticConfig()
@@ -69,6 +70,7 @@ class RollingTeacherStation(StationClock):
         self.gamma = 0
         self.operator_figures: list[dict] = []
         self.trace = Trace(TRACE, max(1, round(1.0 / (cfg.trace_hz * self.dt))), trace_capacity)
+        self.dashboard = dashboard  # Rerun logging (common.dashboard_rolling), decimated
 
     @property
     def finished(self) -> bool:
@@ -95,6 +97,8 @@ class RollingTeacherStation(StationClock):
         timer.lap(MESSAGING)
         if self.trace.due():
             self._record(t, student)
+        if self.dashboard is not None:
+            self._log_dashboard(t)
         timer.lap(LOGGING)
         robot.apply_tool_force(self.f_h)  # the operator's hand is part of the simulated world
         robot.step()
@@ -178,6 +182,18 @@ class RollingTeacherStation(StationClock):
             f_m=self.f_m, f_e=student.f_kf if student is not None else np.zeros(3),
             gamma=self.gamma, u=self.u, present=float(student is not None),
         )  # fmt: skip
+
+    def _log_dashboard(self, t: float) -> None:
+        """The dashboard's signals at its rates: the rendered force, the hand's press, γ and
+        the device output u (in the order of ``ROLLING_TEACHER_SCALARS``), the arm."""
+        log, k = self.dashboard, self.k
+        if log.due_scalar(k):
+            delay = self.link.delay_s
+            row = [float(self.f_m[1]), float(self.f_m[2]), float(self.f_h[2]), float(self.gamma)]
+            row += [float(self.u[2]), np.nan if delay is None else 1e3 * delay]
+            log.scalars(t, None, [*row, float(self.link.gaps)])
+        if log.due_spatial(k):
+            log.arm(t, None, self.robot.dyn.skeleton(), self.robot.x, self.f_m)
 
     def coast(self, n: int, braked: int = 0) -> None:
         self.robot.coast(n, braked)
