@@ -12,6 +12,7 @@ change). The thresholds of P2's verdicts (success below 2 N, stuck above 6 N, th
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Sequence
 
@@ -24,6 +25,7 @@ from common.dashboard_blueprint import _series_view
 from common.dashboard_logger import StationLogger, _time_columns
 from common.errors import ConfigError
 
+_log = logging.getLogger("teleteach.dashboard")
 PROFILE = "rolling"  # the dashboard profile of the rolling stations (the periodic ones: None)
 PROFILE_HZ = 5.0  # the thickness profile's rate (Hz of simulated time)
 PROFILE_POINTS_MAX = 240  # points of one profile (the dough's 1 mm cells, thinned)
@@ -275,15 +277,12 @@ class RollingLogger(StationLogger):
         except Exception as e:  # never into the control loop
             if not self._failed:
                 self._failed = True
-                rr_log_warning(self.root, kind, e)
-
-
-def rr_log_warning(root: str, kind: str, e: Exception) -> None:
-    import logging
-
-    logging.getLogger("teleteach.dashboard").warning(
-        "Rerun: logging %s/%s failed (%s); further failures are silent", root, kind, e
-    )
+                _log.warning(
+                    "Rerun: logging %s/%s failed (%s); further failures are silent",
+                    self.root,
+                    kind,
+                    e,
+                )
 
 
 def _log_rolling_static(
@@ -310,7 +309,7 @@ def _log_rolling_static(
                 static=True,
             )
     except Exception as e:
-        rr_log_warning(f"/{role}", "static", e)
+        _log.warning("Rerun: static logging for /%s failed (%s)", role, e)
         return False
     return True
 
@@ -327,6 +326,7 @@ def thickness_profile(
     """The dough's thickness along the stroke: the mean of the grid ``h`` (nx, ny) [m] over the
     columns within ``half_width_m`` of ``x_center``, on every k-th cell of ``y`` so that at most
     :data:`PROFILE_POINTS_MAX` remain. Returns (y, thickness) [m]."""
-    rows = np.abs(x - x_center) <= half_width_m
+    rows = np.flatnonzero(np.abs(x - x_center) <= half_width_m)
     step = max(1, -(-len(y) // PROFILE_POINTS_MAX))
-    return y[::step], h[rows, ::step].mean(axis=0)
+    band = h[rows[0] : rows[-1] + 1, ::step]  # the columns are contiguous: a view
+    return y[::step], band.sum(axis=0) / len(band)

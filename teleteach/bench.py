@@ -235,6 +235,7 @@ def bench_steps(
         dough_us,
         kalman_us,
         lwpr_update_us,
+        rolling_dashboard_tick_ratio,
         rolling_scenario,
         rolling_student_tick_us,
     )
@@ -253,6 +254,7 @@ def bench_steps(
         ("loaded_demo", lambda: loaded_demo(scenario, scenario_path, 3.0 if quick else None)),
         ("paper_scenario", lambda: paper_scenario(scenario, 2.0 if quick else None)),
         ("dashboard", lambda: dashboard_tick_ratio(scenario, 1.0 if quick else 5.0)),
+        ("rolling_dashboard", lambda: rolling_dashboard_tick_ratio(1.5 if quick else 8.0)),
         ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
         ("tdpa_us_per_message", lambda: tdpa_us_per_message(2000 if quick else 20_000)),
         ("sweep", lambda: sweep_throughput(scenario, scenario_path, 1.0 if quick else 30.0)),
@@ -274,6 +276,9 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         elif name == "dashboard":
             out["dashboard_tick_ratio"] = value["ratio"]
             out["dashboard_tick_us"] = value
+        elif name == "rolling_dashboard":
+            out["rolling_dashboard_tick_ratio"] = value["ratio"]
+            out["rolling_dashboard_tick_us"] = value
         elif name == "netem":
             out["netem_us_per_message"] = value["impairment"]
             out["netem_vs_decode"] = value

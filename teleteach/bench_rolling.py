@@ -185,3 +185,36 @@ def rolling_scenario(max_s: float | None = None) -> dict:
         "phases_failed": [p["name"] for p in phases if not p["expect"]["passed"]],
         "student_sections_us": sections,  # the sections the rolling station times
     }
+
+
+def rolling_dashboard_tick_ratio(seconds: float = 8.0, repeats: int = 3) -> dict:
+    """Both rolling stations in process (``scenarios/dough.toml`` from its start, ``seconds``
+    simulated: the hover, the landing and the teleoperated strokes) with the dashboard saving
+    to a file (the default rates) against none: wall time per round of both ticks, off and on
+    alternately ``repeats`` times, and the ratio of the sums (``rolling_dashboard_tick_ratio``);
+    ``student_logging_p99_us``: the p99 of the student's logging section, off and on."""
+    import tempfile
+    from pathlib import Path
+
+    from common.dashboard import parse_mode
+    from common.rolling_scenario import load_rolling_scenario
+    from common.scenario import bundled_scenario
+    from student_station.rolling.config import RollingStudentConfig
+    from teacher_station.config import TeacherConfig
+    from teleteach.rolling_run import run_rolling_inproc
+
+    scn = load_rolling_scenario(bundled_scenario("dough.toml"))
+    walls, ticks = {"off": 0.0, "on": 0.0}, {"off": 0, "on": 0}
+    p99 = {"off": 0.0, "on": 0.0}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            for name, mode in (("off", "off"), ("on", f"save:{Path(tmp) / 'bench.rrd'}")):
+                _, student, run = run_rolling_inproc(
+                    scn, TeacherConfig(), RollingStudentConfig(), max_s=seconds,
+                    dashboard=parse_mode(mode), session="bench",
+                )  # fmt: skip
+                walls[name] += run["wall_s"]
+                ticks[name] += student.k
+                p99[name] = max(p99[name], student.timer.summary_us()["logging"]["p99"])
+    off, on = (1e6 * walls[k] / ticks[k] for k in ("off", "on"))
+    return {"off_us": off, "on_us": on, "ratio": on / off, "student_logging_p99_us": p99}

@@ -77,6 +77,7 @@ def run_rolling_station(role: str, scn, args: dict) -> None:
     from teacher_station.config import TeacherConfig
     from teacher_station.rolling.station import RollingTeacherStation
     from teleteach.cli_helpers import _impairment, _run_station
+    from teleteach.rolling_run import DASHBOARD_PROFILE
 
     sets = list(args.get("set_") or ())
     impairment = _impairment(args.get("netem"), role, args.get("netem_seed", 0))
@@ -86,17 +87,22 @@ def run_rolling_station(role: str, scn, args: dict) -> None:
             cfg = dataclasses.replace(cfg, skills_dir=str(args["skills"]), learn_in_background=True)
 
         def build(transport, dashboard):
-            return RollingStudentStation(cfg, scn, transport, impairment=impairment), 3600.0
+            st = RollingStudentStation(cfg, scn, transport, impairment, dashboard=dashboard)
+            return st, 3600.0
 
     else:
         cfg = load_config(TeacherConfig, args["config"], "teacher", sets)
 
         def build(transport, dashboard):
-            return RollingTeacherStation(cfg, scn, transport, impairment=impairment), 3600.0
+            st = RollingTeacherStation(
+                cfg, scn, transport, impairment=impairment, dashboard=dashboard
+            )
+            return st, 3600.0
 
     _run_station(
         role, build, args["session"], args["config"], args["connect"], args["listen"],
-        args["duration"], args["out"], args["wait_peer"], "off",
+        args["duration"], args["out"], args["wait_peer"], args.get("rerun") or "off",
+        DASHBOARD_PROFILE,
     )  # fmt: skip
 
 
@@ -107,19 +113,25 @@ def rolling_demo(scn, scn_path: Path, args: dict) -> None:
 
     from common.netutil import free_tcp_port, loopback_endpoint
     from netem.profile import parse_profile
-    from teleteach.cli_helpers import console
+    from teleteach.cli_helpers import _dashboard, console
     from teleteach.rolling_demo import print_rolling, run_rolling_demo
 
     session = args.get("session") or f"demo-{uuid.uuid4().hex[:8]}"
     out = args.get("out") or Path("runs") / time.strftime(f"dough-%Y%m%d-%H%M%S-{session[-4:]}")
     endpoint = args.get("listen") or loopback_endpoint(free_tcp_port())
     profile = parse_profile(args["netem"]) if args.get("netem") else None
+    rerun = args.get("rerun") or f"save:{out / 'dashboard.rrd'}"  # as the periodic demo
+    _dashboard(rerun, args.get("config"))  # validates
     results = run_rolling_demo(
         scn_path, scn, session, endpoint, out, args.get("config"), console, args.get("seed", 0),
-        profile,
+        profile, rerun,
     )  # fmt: skip
     print_rolling(results, Console())
     Console().print(f"results: {out / 'results.json'}")
+    if results.get("dashboard"):
+        Console().print(
+            f"dashboard: {results['dashboard']} (watch it: uv run rerun {results['dashboard']})"
+        )
 
 
 def rolling_experiment(scn, scn_path: Path, args: dict) -> None:
@@ -132,6 +144,7 @@ def rolling_experiment(scn, scn_path: Path, args: dict) -> None:
     from teleteach.rolling_demo import print_rolling, run_rolling_demo, run_rolling_experiment
 
     out = Path(args["out"])
+    save = args.get("rerun") == "save"  # each run's dashboard.rrd beside its results.json
     netems = list(args.get("netem") or ())
     profile = parse_profile(netems[0]) if netems else None
     if args["transport"] == "zenoh":
@@ -151,6 +164,7 @@ def rolling_experiment(scn, scn_path: Path, args: dict) -> None:
                     console,
                     k,
                     profile,
+                    f"save:{out / f'zenoh-seed{k}' / 'dashboard.rrd'}" if save else "off",
                 )  # fmt: skip
             )
     else:
@@ -163,7 +177,9 @@ def rolling_experiment(scn, scn_path: Path, args: dict) -> None:
         t_cfg = load_config(
             TeacherConfig, args.get("config"), "teacher", args.get("set_teacher") or ()
         )
-        all_results = run_rolling_experiment(scn, out, args["seeds"], t_cfg, s_cfg, profile)
+        all_results = run_rolling_experiment(
+            scn, out, args["seeds"], t_cfg, s_cfg, profile, rerun=save
+        )
     for results in all_results:
         print_rolling(results, Console())
     Console().print(f"results: {out}/<run>/results.json")

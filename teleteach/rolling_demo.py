@@ -41,9 +41,12 @@ def run_rolling_demo(
     console: Console,
     seed: int = 0,
     netem: NetemProfile | None = None,
+    rerun: str = "off",
 ) -> dict:
-    """The two rolling stations as processes on loopback; their reports merged."""
-    from teleteach.demo import profile_argument
+    """The two rolling stations as processes on loopback; their reports merged. ``rerun``: the
+    dashboard mode of both, as for the periodic demo (``save:PATH``: the two stations' parts
+    merged into PATH; ``serve``: one viewer process both connect to)."""
+    from teleteach.demo import _merge_dashboard, _start_viewer, profile_argument
 
     out.mkdir(parents=True, exist_ok=True)
     compile_kernels(console)
@@ -54,6 +57,9 @@ def run_rolling_demo(
     if netem is not None and not netem.is_null:
         for role in extra:
             extra[role] += ["--netem", profile_argument(netem), "--netem-seed", str(seed)]
+    server = _start_viewer(rerun, console)
+    for role in extra:
+        extra[role] += ["--rerun", f"connect:{server.url}" if server is not None else rerun]
     procs: dict[str, subprocess.Popen] = {}
     t0 = time.monotonic()
     try:
@@ -64,13 +70,16 @@ def run_rolling_demo(
             procs[role] = _start_station(cmd, logs[role])
         _wait(procs, logs, console, expected_s(scn))
     finally:
-        _stop(procs, None, console)
+        _stop(procs, server, console)
     reports = {r: json.loads((out / f"{r}.json").read_text()) for r in ("teacher", "student")}
     trace = dict(np.load(out / "student_trace.npz"))
     results = rolling_results(
         scn, reports["teacher"], reports["student"], trace, transport="zenoh", seed=seed,
         wall_s=time.monotonic() - t0, loop={r: reports[r]["loop"] for r in reports},
     )  # fmt: skip
+    dashboard = _merge_dashboard(rerun)
+    if dashboard is not None:
+        results["dashboard"] = str(dashboard)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
 
@@ -82,19 +91,28 @@ def run_rolling_experiment(
     teacher_cfg: TeacherConfig,
     student_cfg: RollingStudentConfig,
     netem: NetemProfile | None = None,
+    rerun: bool = False,
 ) -> list[dict]:
-    """The scenario in process, once per seed: ``out/seed<k>/results.json`` each."""
+    """The scenario in process, once per seed: ``out/seed<k>/results.json`` each (with
+    ``rerun``, the dashboard's recording beside it: ``out/seed<k>/dashboard.rrd``)."""
     import dataclasses
+
+    from common.dashboard import parse_mode
 
     all_results = []
     for k in range(seeds):
         arm = dataclasses.replace(student_cfg.arm, seed=k)
         s_cfg = dataclasses.replace(student_cfg, arm=arm, skills_dir=str(out / f"seed{k}/skills"))
-        teacher, student, info = run_rolling_inproc(scn, teacher_cfg, s_cfg, netem, k)
+        rrd = f"save:{out / f'seed{k}' / 'dashboard.rrd'}" if rerun else "off"
+        teacher, student, info = run_rolling_inproc(
+            scn, teacher_cfg, s_cfg, netem, k, dashboard=parse_mode(rrd), session=f"seed{k}"
+        )
         results = rolling_results(
             scn, teacher.report(), student.report(), student.trace.arrays(),
             transport="inproc", seed=k, **info,
         )  # fmt: skip
+        if rerun:
+            results["dashboard"] = str(out / f"seed{k}" / "dashboard.rrd")
         write_rolling(out / f"seed{k}", results, teacher, student)
         plot_rolling(out / f"seed{k}", out / f"seed{k}")
         all_results.append(results)

@@ -20,6 +20,12 @@ from student_station.rolling.phase import ROLLED_HALF_M
 _NAN = float("nan")
 
 
+def _span(inside: np.ndarray) -> slice:
+    """The cells where ``inside`` holds (contiguous: a band of the grid) as a slice."""
+    at = np.flatnonzero(inside)
+    return slice(int(at[0]), int(at[-1]) + 1)
+
+
 class StudentDashboardFeed:
     """Feeds ``log`` (a rolling logger: ``due_scalar``, ``scalars``, ``arm``, ``pin``,
     ``profile``, ``phase``) from a :class:`RollingStudentStation` once a tick."""
@@ -31,6 +37,8 @@ class StudentDashboardFeed:
         self._thresholds = (scenario.criteria.success_fy, scenario.criteria.stuck_fy)
         self._dough = None  # the piece the cached figures belong to
         self._thickness_mm = _NAN  # the rolled zone's mean, refreshed with the profile
+        self._zone: tuple = ()  # the rolled zone's cells in the grid of ``_dough``
+        self._half = 0.0  # half the width the profile averages over (m)
         self._text_key: tuple | None = None
 
     def __call__(self, st, t: float) -> None:
@@ -53,9 +61,12 @@ class StudentDashboardFeed:
         ref_y = float(run.last.x[1]) if run is not None else _NAN
         stroke = float(run.last.stroke) if rolling else -1.0
         sinkage = thickness = _NAN
-        if arm.dough is not None and arm.dough is self._dough:
-            top = arm.dough.top(x[0], x[1])
-            sinkage = 1e3 * max(top - (x[2] - self.scenario.roller.radius_m), 0.0)
+        dough = arm.dough
+        if dough is not None and dough is self._dough:  # Dough.top without numpy's scalar calls
+            i = min(max(int((x[0] - dough.x0) / dough.cfg.cell_m[0]), 0), len(dough.x) - 1)
+            j = min(max(int((x[1] - dough.y0) / dough.cfg.cell_m[1]), 0), len(dough.y) - 1)
+            bottom = x[2] - self.scenario.roller.radius_m - dough.table_z
+            sinkage = 1e3 * max(float(dough.h[i, j]) - bottom, 0.0)
             thickness = self._thickness_mm
         delay = st.link.delay_s
         # in the order of common.dashboard_rolling.ROLLING_STUDENT_SCALARS
@@ -70,14 +81,22 @@ class StudentDashboardFeed:
 
     def _profile(self, st, t: float) -> None:
         """The dough's top along the stroke under the pin's middle, and the rolled zone's mean
-        thickness (the figure the verdicts use)."""
+        thickness (the figure the verdicts use: ``Dough.summary``'s zone, its cells cached per
+        piece of dough)."""
         dough = st.arm.dough
-        half = 0.4 * dough.cfg.size_m[0]
-        y, h = thickness_profile(dough.h, dough.x, dough.y, dough.center[0], half)
+        if dough is not self._dough:
+            cx, cy = dough.center
+            half = 0.4 * dough.cfg.size_m[0]  # the middle 80% of the width, as Dough.summary
+            self._zone = (
+                _span(np.abs(dough.x - cx) <= half),
+                _span(np.abs(dough.y - cy) <= ROLLED_HALF_M),
+            )
+            self._half = half
+            self._dough = dough
+        y, h = thickness_profile(dough.h, dough.x, dough.y, dough.center[0], self._half)
         pts = np.column_stack([np.full(len(y), dough.center[0]), y, dough.table_z + h])
         self.log.profile(t, None, pts)
-        self._thickness_mm = 1e3 * dough.summary(ROLLED_HALF_M).mean_thickness_m
-        self._dough = dough
+        self._thickness_mm = 1e3 * float(dough.h[self._zone].mean())
 
     def _phase_text(self, st, t: float) -> None:
         run, ctl = st.run, st.arm.control
