@@ -303,6 +303,7 @@ def targets(b: dict) -> dict:
         "rtt_project_over_bare": (b["rtt_us"]["ratio"], "<=", 1.3),
         "paper_realtime_factor": (b["paper_scenario"]["realtime_factor"], ">=", 4.0),
         "dashboard_tick_ratio": (b["dashboard_tick_ratio"], "<=", 1.05),
+        "rolling_dashboard_tick_ratio": (b["rolling_dashboard_tick_ratio"], "<=", 1.05),
         # P2's rolling student: its tick against the same run's floor and P1's
         "rolling_tick_over_floor": (b["rolling_tick_over_floor"], "<=", 3.0),
         "rolling_over_p1_student": (b["rolling_over_p1_student"], "<=", 1.3),

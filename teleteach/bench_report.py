@@ -81,6 +81,13 @@ def _overhead_rows(table: Table, b: dict) -> None:
             f"{dv['on_us']:.0f} / {dv['off_us']:.0f}",
             f"×{b['dashboard_tick_ratio']:.3f}",
         )
+    if "rolling_dashboard_tick_ratio" in b:
+        dv = b["rolling_dashboard_tick_us"]
+        table.add_row(
+            "rolling stations in process, Rerun logging on / off (µs a round)",
+            f"{dv['on_us']:.0f} / {dv['off_us']:.0f}",
+            f"×{b['rolling_dashboard_tick_ratio']:.3f}",
+        )
     if "netem_us_per_message" in b:
         nv = b["netem_vs_decode"]
         table.add_row(

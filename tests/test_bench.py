@@ -43,6 +43,8 @@ def test_bench_reports_its_figures():
     assert b["tdpa_us_per_message"] > 0
     assert b["dashboard_tick_ratio"] > 0  # the bench reports logging on / off
     assert b["dashboard_tick_us"]["on_us"] > 0 and b["dashboard_tick_us"]["off_us"] > 0
+    assert b["rolling_dashboard_tick_ratio"] > 0  # the same for the rolling stations
+    assert b["rolling_dashboard_tick_us"]["on_us"] > 0
     sw = b["sweep"]
     assert sw["runs"] == 4 and sw["sim_s_per_wall_s"] > 0 and sw["speedup"] > 0
     q = b["learner_quality"]

@@ -173,3 +173,23 @@ def test_the_phase_log_names_the_phase_and_its_stages(run):
     assert any("roll, stroke 1/2" in line for line in lines)
     assert any("roll, stroke 2/2" in line for line in lines)
     assert "retreat" in lines[-1] or "done" in lines[-1]
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["demo"],
+        ["student", "--listen", "tcp/127.0.0.1:1"],
+        ["teacher", "--connect", "tcp/127.0.0.1:1"],
+    ],
+)
+def test_a_bad_rerun_mode_on_a_rolling_scenario_exits_2_before_running(command, tmp_path):
+    from typer.testing import CliRunner
+
+    from teleteach.cli import app
+
+    args = [*command, "--scenario", str(DOUGH), "--out", str(tmp_path), "--rerun", "save:x.txt"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2, result.output
+    assert "--rerun" in result.output and "must end in .rrd" in result.output
+    assert not any(tmp_path.iterdir())  # nothing run, nothing written
