@@ -171,3 +171,20 @@ def send_spatial(stream, schemas: dict, root: str, t_sim, t_wall, pos: np.ndarra
             pa.ListArray.from_arrays(offs, _vec3(vectors), type=_VEC3_CELL),
         ]
     rr.send_record_batch(pa.RecordBatch.from_arrays(arrays, schema=schema), recording=stream)
+
+
+def send_strips(stream, schemas: dict, entity: str, t_sim, t_wall, strips: np.ndarray) -> None:
+    """Send one line strip per row, ``strips`` (rows, points, 3), under ``entity`` as one
+    record batch (LineStrips3D); ``schemas`` caches the schema."""
+    rows, n_points = strips.shape[:2]
+    key = ("strips", entity)
+    schema = schemas.get(key)
+    if schema is None:
+        field = _field(entity, "LineStrips3D:strips", _STRIPS_CELL)
+        schema = schemas[key] = pa.schema([*_INDEX_FIELDS, field])
+    strip = pa.ListArray.from_arrays(_uniform_offsets(rows, n_points), _vec3(strips), type=_STRIP)
+    arrays = [
+        *_time_arrays(t_sim, t_wall),
+        pa.ListArray.from_arrays(_uniform_offsets(rows, 1), strip, type=_STRIPS_CELL),
+    ]
+    rr.send_record_batch(pa.RecordBatch.from_arrays(arrays, schema=schema), recording=stream)

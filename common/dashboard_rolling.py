@@ -21,6 +21,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from common.dashboard import ROLES, SIM_TIME, DashboardConfig
+from common.dashboard_arrow import send_strips
 from common.dashboard_blueprint import _series_view
 from common.dashboard_logger import StationLogger, _time_columns
 from common.errors import ConfigError
@@ -203,7 +204,8 @@ class RollingLogger(StationLogger):
     ) -> None:
         if role not in ROLES:
             raise ConfigError(f"RollingLogger role must be one of {ROLES}, got {role!r}")
-        super().__init__(stream, role, cfg, dt, ROLLING_SCALARS[role])
+        paths = ROLLING_SCALARS[role]  # one record batch a role per batch: the worker sends it
+        super().__init__(stream, role, cfg, dt, paths, entities_per_send=len(paths))
         self._p_pts = np.zeros((self._cap_a, 2, 3))
         self._p_sim = np.zeros(self._cap_a)
         self._p_wall = np.zeros(self._cap_a)
@@ -266,13 +268,17 @@ class RollingLogger(StationLogger):
         if stream is None:
             return
         _, t_sim, t_wall, data = unit
-        cols = _time_columns(t_sim, t_wall)
-        try:  # a few sends a second: the plain API is fine
-            if kind == "phase":
+        try:
+            if kind == "phase":  # on a change of stage: the plain API is fine
+                cols = _time_columns(t_sim, t_wall)
                 stream.send_columns(f"{self.root}/phase", cols, rr.TextLog.columns(text=[data]))
             else:
                 entity = f"{self.root}/pin" if kind == "pin" else f"{self.root}/dough/profile"
-                stream.send_columns(entity, cols, rr.LineStrips3D.columns(strips=data))
+                if self._fast:
+                    send_strips(stream, self._schemas, entity, t_sim, t_wall, data)
+                else:
+                    cols = _time_columns(t_sim, t_wall)
+                    stream.send_columns(entity, cols, rr.LineStrips3D.columns(strips=data))
             self.units_sent += 1
         except Exception as e:  # never into the control loop
             if not self._failed:

@@ -150,6 +150,7 @@ class DashboardWorker:
         profile: str | None = None,
     ) -> None:
         self.roles = ROLES if role is None else (role,)
+        paths = _scalar_paths(profile)  # a bad profile is refused before the process starts
         read_fd, self._fd = os.pipe()
         ready_r, ready_w = os.pipe()
         try:
@@ -172,7 +173,6 @@ class DashboardWorker:
         if not self.enabled:  # off, failed, or too slow: the stations run without it
             _log.warning("Rerun: the dashboard process did not start (%r); dashboard off", answer)
             self.close()
-        paths = _scalar_paths(profile)
         self.loggers = {r: RemoteLogger(self._fd, r, cfg, dt, paths[r]) for r in self.roles}
 
     def close(self, timeout_s: float = 30.0) -> None:
