@@ -147,6 +147,16 @@ def reference_for(station, spec: PhaseSpec, index: int) -> PhaseRun:
     return PhaseRun(spec, index, source, z, zone.mean_thickness_m)
 
 
+def _on_tick_grid(t: np.ndarray, values: np.ndarray, dt: float) -> tuple:
+    """``values`` (T, D) sampled at ``t`` (s) on the ticks from t[0], every ``dt``: the
+    samples themselves, or, where the real-time loop skipped ticks under load (coasting
+    through them), interpolated over the gap (the stroke's fit needs uniform samples)."""
+    if len(t) < 3 or np.all(np.abs(np.diff(t) - dt) <= 1e-3 * dt):
+        return t, values
+    grid = t[0] + dt * np.arange(int(round((t[-1] - t[0]) / dt)) + 1)
+    return grid, np.column_stack([np.interp(grid, t, v) for v in values.T])
+
+
 def _learn(station, run: PhaseRun) -> None:
     """The demonstrations of a phase: the stroke (motion) or the force."""
     spec, roll = run.spec, run.column("stage") == ROLL
@@ -154,7 +164,8 @@ def _learn(station, run: PhaseRun) -> None:
     if spec.learn == "motion":
         xy = np.column_stack([run.column("x")[roll], run.column("y")[roll]])
         f_hold = float(np.mean(run.column("fz")[roll]))
-        station.skills["_motion"] = learn_motion(t, xy, spec.strokes, f_hold, DMPConfig())
+        t_grid, xy = _on_tick_grid(t, xy, station.dt)
+        station.skills["_motion"] = learn_motion(t_grid, xy, spec.strokes, f_hold, DMPConfig())
         station.demo_y = run.column("y")[roll].copy()
     elif spec.learn == "force":
         stroke = run.column("stroke")[roll].astype(int)
