@@ -236,6 +236,7 @@ def bench_steps(
         dough_us,
         kalman_us,
         lwpr_update_us,
+        rolling_dashboard_tick_ratio,
         rolling_scenario,
         rolling_student_tick_us,
     )
@@ -254,6 +255,7 @@ def bench_steps(
         ("loaded_demo", lambda: loaded_demo(scenario, scenario_path, 3.0 if quick else None)),
         ("paper_scenario", lambda: paper_scenario(scenario, 2.0 if quick else None)),
         ("dashboard", lambda: dashboard_tick_ratio(scenario, 1.0 if quick else 5.0)),
+        ("rolling_dashboard", lambda: rolling_dashboard_tick_ratio(1.5 if quick else 8.0)),
         ("netem", lambda: netem_us_per_message(2000 if quick else 20_000)),
         ("tdpa_us_per_message", lambda: tdpa_us_per_message(2000 if quick else 20_000)),
         ("hmac_seal_open_us", lambda: hmac_seal_open_us(2000 if quick else 20_000)),
@@ -277,6 +279,9 @@ def run_bench(scenario: Scenario, scenario_path, quick: bool = False, progress=N
         elif name == "dashboard":
             out["dashboard_tick_ratio"] = value["ratio"]
             out["dashboard_tick_us"] = value
+        elif name == "rolling_dashboard":
+            out["rolling_dashboard_tick_ratio"] = value["ratio"]
+            out["rolling_dashboard_tick_us"] = value
         elif name == "netem":
             out["netem_us_per_message"] = value["impairment"]
             out["netem_vs_decode"] = value
@@ -301,6 +306,7 @@ def targets(b: dict) -> dict:
         "rtt_project_over_bare": (b["rtt_us"]["ratio"], "<=", 1.3),
         "paper_realtime_factor": (b["paper_scenario"]["realtime_factor"], ">=", 4.0),
         "dashboard_tick_ratio": (b["dashboard_tick_ratio"], "<=", 1.05),
+        "rolling_dashboard_tick_ratio": (b["rolling_dashboard_tick_ratio"], "<=", 1.05),
         # P2's rolling student: its tick against the same run's floor and P1's
         "rolling_tick_over_floor": (b["rolling_tick_over_floor"], "<=", 3.0),
         "rolling_over_p1_student": (b["rolling_over_p1_student"], "<=", 1.3),

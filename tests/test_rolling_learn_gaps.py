@@ -16,7 +16,7 @@ DT = 0.001
 
 def demonstration() -> tuple[np.ndarray, np.ndarray]:
     ref = StrokeReference((0.50, 0.0), 0.25, 0.06, 2.4, 3, -5.0)
-    t = np.arange(0.0, 3 * 2.4, DT)
+    t = DT * np.arange(round(3 * 2.4 / DT))
     return t, np.array([ref.at(ti).x[:2].copy() for ti in t])
 
 
