@@ -356,14 +356,15 @@ class StationLogger:
                 raise AssertionError(kind)
             self.units_sent += 1
         except Exception as e:  # never into the control loop
-            if not self._failed:
-                self._failed = True
-                _log.warning(
-                    "Rerun: logging %s/%s failed (%s); further failures are silent",
-                    self.root,
-                    kind,
-                    e,
-                )
+            self._report_failure(kind, e)
+
+    def _report_failure(self, kind: str, e: Exception) -> None:
+        """Warn once that the viewer side failed; later failures are silent."""
+        if not self._failed:
+            self._failed = True
+            _log.warning(
+                "Rerun: logging %s/%s failed (%s); further failures are silent", self.root, kind, e
+            )
 
     def _send_spatial_columns(self, stream, t_sim, t_wall, pos: np.ndarray, arrow) -> None:
         rows, n_links = pos.shape[:2]

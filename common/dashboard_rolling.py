@@ -281,14 +281,7 @@ class RollingLogger(StationLogger):
                     stream.send_columns(entity, cols, rr.LineStrips3D.columns(strips=data))
             self.units_sent += 1
         except Exception as e:  # never into the control loop
-            if not self._failed:
-                self._failed = True
-                _log.warning(
-                    "Rerun: logging %s/%s failed (%s); further failures are silent",
-                    self.root,
-                    kind,
-                    e,
-                )
+            self._report_failure(kind, e)
 
 
 def _log_rolling_static(

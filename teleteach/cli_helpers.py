@@ -24,10 +24,14 @@ def _fail(exc: Exception) -> typer.Exit:
     return typer.Exit(code=2)
 
 
-def _zenoh_config(config: Path | None, listen, connect, tls: str = ""):
+def _zenoh_config(config: Path | None, listen, connect, tls: str = "", mode: str | None = None):
+    """The config file's ``[zenoh]`` table with the command line's endpoints (and ``tls``,
+    ``mode``) in place of its own."""
     from common.zenoh_link import ZenohConfig
 
     data = dict(load_toml(config).get("zenoh", {})) if config else {}
+    if mode is not None:
+        data["mode"] = mode
     if tls:
         data["tls"] = tls
     if listen:

@@ -16,7 +16,6 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from common.config import load_toml
 from common.errors import ConfigError, TeleteachError
 from teleteach.cli_helpers import _fail, _zenoh_config, console
 from teleteach.cli_options import (
@@ -63,23 +62,6 @@ def certs(
     )
 
 
-def router_config(config: Path | None, listen: list[str] | None, connect: list[str] | None):
-    """The router's ZenohConfig: the file's ``[zenoh]`` table in router mode, endpoints given
-    on the command line replacing the file's."""
-    from common.zenoh_link import ZenohConfig
-
-    data = dict(load_toml(config).get("zenoh", {})) if config else {}
-    data["mode"] = "router"
-    if listen:
-        data["listen"] = list(listen)
-    if connect:
-        data["connect"] = list(connect)
-    try:
-        return ZenohConfig.from_dict(data)
-    except ValueError as exc:
-        raise ConfigError(f"{config or 'command line'}: {exc}") from None
-
-
 def router(
     listen: ListenOpt = None,
     connect: ConnectOpt = None,
@@ -93,7 +75,7 @@ def router(
     from common.zenoh_link import open_session
 
     try:
-        cfg = router_config(config, listen, connect)
+        cfg = _zenoh_config(config, listen, connect, mode="router")
         if not cfg.listen:
             raise ConfigError("router: give --listen ENDPOINT (where the stations connect)")
         stop = threading.Event()  # set by SIGTERM/SIGINT
