@@ -22,7 +22,7 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from common.errors import ConfigError
 
-CERT_ROLES = ("teacher", "student", "recorder")
+CERT_ROLES = ("teacher", "student", "recorder", "router")
 CA_NAME = "teleteach-ca"
 SESSION_KEY_FILE = "session.key"
 SESSION_KEY_BYTES = 32

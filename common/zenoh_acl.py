@@ -15,8 +15,10 @@ Grants, each ``(common name, flow, messages, keys)``:
   tokens; the station sends it its own state and token. Nothing the recorder puts or declares
   as a token is taken: it only reads.
 - ``recorder`` itself takes each station's state and token and sends its subscriptions.
-
-A further role adds its builder to :data:`GRANTS` (a router relays both stations' keys).
+- a ``router`` (stations and recorder its clients) relays: to each station it grants what that
+  station's peer may do, and the recorder's reading; the stations and the recorder grant the
+  router what they grant the peers it relays. The router holds no ``session.key``: it cannot
+  seal a frame, so what it relays is still authenticated end to end.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from collections.abc import Callable
 from common.transport import ROLES, alive_key, peer_of, state_key
 
 RECORDER = "recorder"
+ROUTER = "router"
 WATCH = ("declare_liveliness_subscriber", "liveliness_query")  # reading a liveliness token
 Grant = tuple[str, str, tuple[str, ...], tuple[str, ...]]
 
@@ -35,15 +38,19 @@ def station_grants(role: str, session: str) -> list[Grant]:
     peer = peer_of(role)
     own_s, own_a = state_key(session, role), alive_key(session, role)
     peer_s, peer_a = state_key(session, peer), alive_key(session, peer)
-    return [
-        (peer, "ingress", ("put",), (peer_s,)),
-        (peer, "ingress", ("liveliness_token",), (peer_a,)),
-        (peer, "ingress", ("declare_subscriber",), (own_s,)),
-        (peer, "ingress", WATCH, (own_a,)),
-        (peer, "egress", ("put",), (own_s,)),
-        (peer, "egress", ("liveliness_token",), (own_a,)),
-        (peer, "egress", ("declare_subscriber",), (peer_s,)),
-        (peer, "egress", WATCH, (peer_a,)),
+    grants: list[Grant] = []
+    for cn in (peer, ROUTER):  # the peer directly, or the router that relays it
+        grants += [
+            (cn, "ingress", ("put",), (peer_s,)),
+            (cn, "ingress", ("liveliness_token",), (peer_a,)),
+            (cn, "ingress", ("declare_subscriber",), (own_s,)),
+            (cn, "ingress", WATCH, (own_a,)),
+            (cn, "egress", ("put",), (own_s,)),
+            (cn, "egress", ("liveliness_token",), (own_a,)),
+            (cn, "egress", ("declare_subscriber",), (peer_s,)),
+            (cn, "egress", WATCH, (peer_a,)),
+        ]
+    return grants + [
         (RECORDER, "ingress", ("declare_subscriber",), (own_s, peer_s)),
         (RECORDER, "ingress", WATCH, (own_a, peer_a)),
         (RECORDER, "egress", ("put",), (own_s,)),
@@ -56,13 +63,42 @@ def recorder_grants(role: str, session: str) -> list[Grant]:
     grants: list[Grant] = []
     for station in ROLES:
         s, a = state_key(session, station), alive_key(session, station)
-        grants += [
-            (station, "ingress", ("put",), (s,)),
-            (station, "ingress", ("liveliness_token",), (a,)),
-            (station, "egress", ("declare_subscriber",), (s,)),
-            (station, "egress", WATCH, (a,)),
-        ]
+        for cn in (station, ROUTER):  # the station directly, or the router that relays it
+            grants += [
+                (cn, "ingress", ("put",), (s,)),
+                (cn, "ingress", ("liveliness_token",), (a,)),
+                (cn, "egress", ("declare_subscriber",), (s,)),
+                (cn, "egress", WATCH, (a,)),
+            ]
     return grants
+
+
+def router_grants(role: str, session: str) -> list[Grant]:
+    """What the router allows its clients: each station what its peer would allow it (put its
+    state, its token, subscribe to and watch the peer's), the recorder its reading."""
+    grants: list[Grant] = []
+    for station in ROLES:
+        peer = peer_of(station)
+        own_s, own_a = state_key(session, station), alive_key(session, station)
+        peer_s, peer_a = state_key(session, peer), alive_key(session, peer)
+        grants += [
+            (station, "ingress", ("put",), (own_s,)),
+            (station, "ingress", ("liveliness_token",), (own_a,)),
+            (station, "ingress", ("declare_subscriber",), (peer_s,)),
+            (station, "ingress", WATCH, (peer_a,)),
+            (station, "egress", ("put",), (peer_s,)),
+            (station, "egress", ("liveliness_token",), (peer_a,)),
+            (station, "egress", ("declare_subscriber",), (own_s,)),
+            (station, "egress", WATCH, (own_a,)),
+        ]
+    both_s = tuple(state_key(session, r) for r in ROLES)
+    both_a = tuple(alive_key(session, r) for r in ROLES)
+    return grants + [
+        (RECORDER, "ingress", ("declare_subscriber",), both_s),
+        (RECORDER, "ingress", WATCH, both_a),
+        (RECORDER, "egress", ("put",), both_s),
+        (RECORDER, "egress", ("liveliness_token",), both_a),
+    ]
 
 
 #: The grants of each role that can hold a certificate.
@@ -70,6 +106,7 @@ GRANTS: dict[str, Callable[[str, str], list[Grant]]] = {
     "teacher": station_grants,
     "student": station_grants,
     RECORDER: recorder_grants,
+    ROUTER: router_grants,
 }
 
 

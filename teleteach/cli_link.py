@@ -69,19 +69,25 @@ def router(
     duration: Annotated[
         float | None, typer.Option(help="Stop after this many seconds (default: until Ctrl-C).")
     ] = None,
+    tls: TlsOpt = "",
+    session: Annotated[
+        str | None, typer.Option(help="With --tls: the session whose keys the router relays.")
+    ] = None,
 ) -> None:
     """Run a Zenoh router. Stations reach it in client mode (zenoh mode "client", connect
     = the router's endpoint); it routes both stations' keys and tokens between them."""
     from common.zenoh_link import open_session
 
     try:
-        cfg = _zenoh_config(config, listen, connect, mode="router")
+        cfg = _zenoh_config(config, listen, connect, tls, mode="router")
         if not cfg.listen:
             raise ConfigError("router: give --listen ENDPOINT (where the stations connect)")
+        if tls and not session:
+            raise ConfigError("router: --tls needs --session (its access control names the keys)")
         stop = threading.Event()  # set by SIGTERM/SIGINT
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: stop.set())
-        session = open_session(cfg)
+        zsession = open_session(cfg, role="router", session=session)
     except TeleteachError as exc:
         raise _fail(exc) from None
     console.print(f"router: listening on {', '.join(cfg.listen)} (lease {cfg.lease_ms} ms)")
@@ -90,7 +96,7 @@ def router(
         while not stop.wait(0.05) and time.monotonic() < end:
             pass
     finally:
-        session.close()
+        zsession.close()
     console.print("router: stopped")
 
 

@@ -17,7 +17,7 @@ from common.errors import ConfigError
 from common.pki import PkiConfig, load_ca, make_leaf, read_session_key, write_leaf, write_pki
 from teleteach.cli import app
 
-ROLES = ("teacher", "student", "recorder")
+ROLES = ("teacher", "student", "recorder", "router")
 
 
 def load(path: Path) -> x509.Certificate:

@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 import uuid
 from pathlib import Path
 
@@ -35,18 +36,20 @@ import numpy as np
 from common.linkauth import LinkAuth
 from common.messages import TeacherState, encode
 from common.zenoh_link import ZenohConfig, ZenohTransport
-endpoint, session, folder = sys.argv[1:4]
+endpoint, session, folder, mode = sys.argv[1:5]
 x, zero = np.array([0.2, 0.4, 0.6]), np.zeros(3)
 stop = threading.Event()
 threading.Thread(target=lambda: (sys.stdin.read(), stop.set()), daemon=True).start()
-with ZenohTransport("teacher", session, ZenohConfig(connect=(endpoint,), tls=folder)) as link:
+cfg = ZenohConfig(mode=mode, connect=(endpoint,), tls=folder)
+with ZenohTransport("teacher", session, cfg) as link:
     seal = LinkAuth("teacher", "student", session, link.session_key).sealer.seal
     read, k, peers, deadline = 0, 0, 0, time.monotonic() + 60.0
     while not stop.is_set() and time.monotonic() < deadline:
         link.publish(seal(encode(TeacherState(k, time.time(), x, zero, zero))))
         read += len(link.drain())
-        if k % 100 == 0:  # whether the TLS link to the student is up
-            peers = max(peers, len(list(link._session.info.peers_zid())))
+        if k % 100 == 0:  # whether the TLS link to the student (or the router) is up
+            info = link._session.info
+            peers = max(peers, len(list(info.peers_zid())) + len(list(info.routers_zid())))
         k += 1
         time.sleep(0.002)
     print(f"read {read} peers {peers} sent {k}", flush=True)
@@ -70,8 +73,10 @@ def _start(cmd: list[str], log: Path, stdin=None) -> subprocess.Popen:
         return subprocess.Popen(cmd, stdin=stdin, stdout=f, stderr=subprocess.STDOUT, env=env)
 
 
-def _forger(endpoint: str, session: str, folder: Path, log: Path) -> subprocess.Popen:
-    cmd = [sys.executable, "-c", FORGER, endpoint, session, str(folder)]
+def _forger(
+    endpoint: str, session: str, folder: Path, log: Path, mode: str = "peer"
+) -> subprocess.Popen:
+    cmd = [sys.executable, "-c", FORGER, endpoint, session, str(folder), mode]
     return _start(cmd, log, stdin=subprocess.PIPE)
 
 
@@ -131,6 +136,54 @@ def test_tls_stations_run_and_a_forger_with_a_valid_certificate_gets_nothing(pki
         assert got[cn]["peers"] >= 1 and got[cn]["sent"] > 100, got  # connected, and put
     assert got["mallory"]["read"] == 0  # no subscription to the student's state for CN=mallory
     assert got["recorder"]["read"] > 100  # the recorder may read (and only read)
+
+
+def _wait_line(log: Path, text: str, proc: subprocess.Popen, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while text not in log.read_text():
+        assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.05)
+
+
+@pytest.mark.integration
+def test_tls_client_stations_meet_through_a_tls_router_that_refuses_a_forger(pki, tmp_path):
+    # the router enforces the access control for its clients; the stations accept the router's
+    # certificate name for what it relays, and the frames stay authenticated end to end (the
+    # router holds no session.key)
+    endpoint = loopback_endpoint(free_tcp_port(), "tls")
+    session = f"tlsr-{uuid.uuid4().hex[:8]}"
+    config = tmp_path / "client.toml"
+    config.write_text('[zenoh]\nmode = "client"\n')
+    logs = {name: tmp_path / f"{name}.log" for name in ("router", "student", "teacher", "mallory")}
+    tls = ["--tls", str(pki)]
+    procs: dict[str, subprocess.Popen] = {}
+    try:
+        cmd = [sys.executable, "-m", "teleteach.cli_link", "--listen", endpoint, *tls]
+        procs["router"] = _start([*cmd, "--session", session], logs["router"])
+        _wait_line(logs["router"], "router: listening", procs["router"], 60)
+        mallory = _impostor(tmp_path / "mallory", pki, "mallory")
+        procs["mallory"] = _forger(endpoint, session, mallory, logs["mallory"], "client")
+        for role in ("student", "teacher"):
+            cmd = [sys.executable, "-m", "teleteach", role, "--session", session, "--connect",
+                   endpoint, "--config", str(config), "--duration", f"{DURATION_S}", "--out",
+                   str(tmp_path), *tls]  # fmt: skip
+            if role == "student":
+                cmd += ["--set", "eta=0.0", "--set", "learn=false"]
+            procs[role] = _start(cmd, logs[role])
+        _finish(procs["teacher"], logs["teacher"], 90)
+        _finish(procs["student"], logs["student"], 30)
+        got = _forger_result(procs["mallory"], logs["mallory"])
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=5)
+    net = json.loads((tmp_path / "student.json").read_text())["network"]
+    assert net["accepted"] > 0.5 * DURATION_S * 1000  # the teacher's, relayed by the router
+    assert (net["auth_failed"], net["replayed"], net["rejected"]) == (0, 0, 0)
+    x_t = np.load(tmp_path / "student_trace.npz")["x_t"]
+    assert np.linalg.norm(x_t - np.array(FORGED_X), axis=1).min() > 0.1  # never a forged state
+    assert got["peers"] >= 1 and got["sent"] > 100 and got["read"] == 0, got
 
 
 @pytest.mark.parametrize("role", ["student", "teacher"])
