@@ -59,22 +59,31 @@ def _series_view(name: str, paths: Sequence[str]) -> rrb.TimeSeriesView:
     )
 
 
-def _world_view() -> rrb.Spatial3DView:
-    """Both arms, their force arrows and the world (the table) in one 3-D view."""
+def _world_view(
+    student_extra: tuple[str, ...] = (),
+    name: str = "World: student (front) and teacher (y + 1 m)",
+    eye: tuple[tuple[float, float, float], tuple[float, float, float]] = (
+        (2.2, -0.9, 1.3),
+        (0.3, 0.5, 0.3),
+    ),
+) -> rrb.Spatial3DView:
+    """Both arms, their force arrows and the world (the table) in one 3-D view, with the
+    student's ``student_extra`` entities; ``eye`` = (the camera's position, its target)."""
     return rrb.Spatial3DView(
         origin="/",
         contents=[
             "/world/**",
             "/student/arm",
+            *student_extra,
             "/student/contact_force",
             "/teacher/arm",
             "/teacher/contact_force",
         ],
-        name="World: student (front) and teacher (y + 1 m)",
+        name=name,
         eye_controls=rrb.EyeControls3D(
             kind=rrb.Eye3DKind.Orbital,
-            position=(2.2, -0.9, 1.3),
-            look_target=(0.3, 0.5, 0.3),
+            position=eye[0],
+            look_target=eye[1],
             eye_up=(0.0, 0.0, 1.0),
         ),
     )

@@ -23,6 +23,7 @@ import rerun.blueprint as rrb
 from common.dashboard import ROLES, SIM_TIME, DashboardConfig
 from common.dashboard_arrow import send_strips
 from common.dashboard_blueprint import _series_view
+from common.dashboard_blueprint import _world_view as _arms_view
 from common.dashboard_logger import StationLogger, _time_columns
 from common.errors import ConfigError
 
@@ -104,24 +105,10 @@ _ROLE_COLOR = {"student": _BLUE, "teacher": _GREEN}
 
 def _world_view() -> rrb.Spatial3DView:
     """Both arms, the pin and the dough's profile on the table, in one 3-D view."""
-    return rrb.Spatial3DView(
-        origin="/",
-        contents=[
-            "/world/**",
-            "/student/arm",
-            "/student/pin",
-            "/student/dough/profile",
-            "/student/contact_force",
-            "/teacher/arm",
-            "/teacher/contact_force",
-        ],
-        name="World: student with its pin and the dough (front), teacher (y + 1 m)",
-        eye_controls=rrb.EyeControls3D(
-            kind=rrb.Eye3DKind.Orbital,
-            position=(1.9, -0.8, 1.0),
-            look_target=(0.45, 0.3, 0.25),
-            eye_up=(0.0, 0.0, 1.0),
-        ),
+    return _arms_view(
+        ("/student/pin", "/student/dough/profile"),
+        "World: student with its pin and the dough (front), teacher (y + 1 m)",
+        ((1.9, -0.8, 1.0), (0.45, 0.3, 0.25)),
     )
 
 

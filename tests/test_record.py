@@ -5,12 +5,9 @@ beside two real stations over Zenoh, then replayed."""
 from __future__ import annotations
 
 import json
-import os
-import queue
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +30,8 @@ from teleteach.cli import app
 from teleteach.demo import station_command
 from teleteach.recording import RecordingError, RecordingWriter, read_recording
 from teleteach.replay import LEAD_S, replay
-from tests.test_zenoh_stations import Proc, session_name
+from tests.fault_procs import Station as Command
+from tests.test_zenoh_stations import session_name
 
 TINY = """name = "tiny"
 center = [0.45, 0.0]
@@ -241,22 +239,6 @@ def test_replay_of_an_inproc_run_learns_the_same_frequency(tmp_path):
     assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.05)  # it learnt from 2.0
     assert omega_replay == pytest.approx(omega_live, rel=0.01)
     assert json.loads((tmp_path / "replay" / "results.json").read_text())["transport"] == "replay"
-
-
-class Command(Proc):
-    """A ``teleteach`` process whose stderr lines are collected (see :class:`Proc`)."""
-
-    def __init__(self, cmd: list[str]):
-        self.p = subprocess.Popen(
-            cmd,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        )
-        self.lines: queue.Queue[str] = queue.Queue()
-        self.log: list[str] = []
-        threading.Thread(target=self._read, daemon=True).start()
 
 
 def demo_omega(trace: dict, t0: float, t_from: float, t_to: float) -> float:
