@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -16,12 +17,14 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from common.errors import ConfigError
+from common.errors import ConfigError, MessageError
+from common.linkauth import LinkAuth
 from common.netutil import free_tcp_port, loopback_endpoint
-from common.pki import PkiConfig, load_ca, make_leaf, write_leaf, write_pki
+from common.pki import PkiConfig, load_ca, make_leaf, read_session_key, write_leaf, write_pki
 from common.zenoh_link import ZenohConfig, ZenohTransport, to_zenoh_config
 from teleteach.cli import app
 from teleteach.demo import station_command
+from teleteach.recording import read_recording
 
 REPO = Path(__file__).resolve().parent.parent
 DURATION_S = 3.0
@@ -184,6 +187,46 @@ def test_tls_client_stations_meet_through_a_tls_router_that_refuses_a_forger(pki
     x_t = np.load(tmp_path / "student_trace.npz")["x_t"]
     assert np.linalg.norm(x_t - np.array(FORGED_X), axis=1).min() > 0.1  # never a forged state
     assert got["peers"] >= 1 and got["sent"] > 100 and got["read"] == 0, got
+
+
+@pytest.mark.integration
+def test_a_tls_recorder_records_both_directions_and_replay_opens_them(pki, tmp_path):
+    endpoint = loopback_endpoint(free_tcp_port(), "tls")
+    session = f"tlsrec-{uuid.uuid4().hex[:8]}"
+    logs = {name: tmp_path / f"{name}.log" for name in ("student", "teacher", "record")}
+    rec_path, tls = tmp_path / "link.mcap", ["--tls", str(pki)]
+    procs: dict[str, subprocess.Popen] = {}
+    try:
+        sets = ["eta=0.0", "learn=false"]
+        cmd = station_command(
+            "student", session, endpoint, DURATION_S, tmp_path, None, None, sets, tls
+        )
+        procs["student"] = _start(cmd, logs["student"])
+        cmd = [sys.executable, "-m", "teleteach", "record", "--session", session, "--connect",
+               endpoint, "--out", str(rec_path), *tls]  # fmt: skip
+        procs["record"] = _start(cmd, logs["record"])
+        _wait_line(logs["record"], "student present", procs["record"], 90)
+        cmd = station_command("teacher", session, endpoint, DURATION_S, tmp_path, extra=tls)
+        procs["teacher"] = _start(cmd, logs["teacher"])
+        _finish(procs["teacher"], logs["teacher"], 90)
+        _finish(procs["student"], logs["student"], 30)
+        procs["record"].send_signal(signal.SIGTERM)
+        _finish(procs["record"], logs["record"], 30)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=5)
+    rec = read_recording(rec_path)
+    counts = {role: len(rec.messages[role]) for role in ("teacher", "student")}
+    assert min(counts.values()) > 0.5 * DURATION_S * 1000, counts  # both directions, over TLS
+    # the frames as they crossed the link: opened with the session's key they are all fresh
+    # and authentic; with the wrong key (no session.key) every one is refused
+    teacher = LinkAuth("student", "teacher", session, read_session_key(pki)).opener
+    assert all(teacher.open(m.data) for m in rec.messages["teacher"])
+    stranger = LinkAuth("student", "teacher", session, None).opener
+    with pytest.raises(MessageError, match="auth_failed"):
+        stranger.open(rec.messages["teacher"][0].data)
 
 
 @pytest.mark.parametrize("role", ["student", "teacher"])
