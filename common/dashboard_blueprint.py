@@ -22,7 +22,8 @@ TABLE_CENTER_M = (0.55, 0.0, 0.18)
 TABLE_HALF_SIZE_M = (0.35, 0.5, 0.02)
 FORCE_ARROW_M_PER_N = 0.01  # 20 N draws a 0.2 m arrow
 
-_BLUE, _ORANGE, _GREEN, _RED, _PURPLE = (
+# The dashboard's palette (matplotlib's tab10), shared by both profiles.
+BLUE, ORANGE, GREEN, RED, PURPLE = (
     (31, 119, 180),
     (255, 127, 14),
     (44, 160, 44),
@@ -31,26 +32,26 @@ _BLUE, _ORANGE, _GREEN, _RED, _PURPLE = (
 )
 # Legend name and colour of the known signals (entity path relative to the role root).
 _SERIES = {
-    "position/x": ("x (SR)", _BLUE),
-    "position/y": ("y (SR)", _BLUE),
-    "position/z": ("z (SR)", _BLUE),
-    "reference/x": ("x (DMP ref)", _ORANGE),
-    "reference/y": ("y (DMP ref)", _ORANGE),
-    "reference/z": ("z (DMP ref)", _ORANGE),
-    "force/fz": ("fz", _BLUE),
-    "force/fz_ref": ("fz ref", _ORANGE),
-    "render/fz": ("fz rendered", _GREEN),
-    "frequency/omega": ("Ω learned [rad/s]", _PURPLE),
-    "frequency/x": ("ω_x", _BLUE),
-    "frequency/y": ("ω_y", _ORANGE),
-    "frequency/z": ("ω_z", _GREEN),
-    "eta": ("η autonomy", _BLUE),
-    "operator_force": ("|F operator| [N]", _RED),
+    "position/x": ("x (SR)", BLUE),
+    "position/y": ("y (SR)", BLUE),
+    "position/z": ("z (SR)", BLUE),
+    "reference/x": ("x (DMP ref)", ORANGE),
+    "reference/y": ("y (DMP ref)", ORANGE),
+    "reference/z": ("z (DMP ref)", ORANGE),
+    "force/fz": ("fz", BLUE),
+    "force/fz_ref": ("fz ref", ORANGE),
+    "render/fz": ("fz rendered", GREEN),
+    "frequency/omega": ("Ω learned [rad/s]", PURPLE),
+    "frequency/x": ("ω_x", BLUE),
+    "frequency/y": ("ω_y", ORANGE),
+    "frequency/z": ("ω_z", GREEN),
+    "eta": ("η autonomy", BLUE),
+    "operator_force": ("|F operator| [N]", RED),
     "network/delay_ms": ("delay [ms]", None),
     "network/lost": ("lost", None),
     "tdpa/observed_j": ("observed energy [J]", None),
 }
-_ROLE_COLOR = {"student": _BLUE, "teacher": _GREEN}
+ROLE_COLOR = {"student": BLUE, "teacher": GREEN}
 
 
 def _series_view(name: str, paths: Sequence[str]) -> rrb.TimeSeriesView:
@@ -182,13 +183,13 @@ def log_static(
         for name, entity in zip(scalar_paths, entities, strict=True):
             label, color = _SERIES.get(name, (name, None))
             if color is None:
-                color = _ROLE_COLOR[role]
+                color = ROLE_COLOR[role]
             stream.log(
                 entity,
                 rr.SeriesLines(names=f"{role}: {label}", colors=[color], widths=1.5),
                 static=True,
             )
-        color = _ROLE_COLOR[role]
+        color = ROLE_COLOR[role]
         stream.log(
             f"{root}/arm",
             rr.LineStrips3D.from_fields(colors=[color], radii=0.02),
@@ -197,7 +198,7 @@ def log_static(
         )
         stream.log(
             f"{root}/contact_force",
-            rr.Arrows3D.from_fields(colors=[_RED], radii=0.008),
+            rr.Arrows3D.from_fields(colors=[RED], radii=0.008),
             static=True,
         )
         if role == "student":

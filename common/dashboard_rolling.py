@@ -22,7 +22,7 @@ import rerun.blueprint as rrb
 
 from common.dashboard import ROLES, SIM_TIME, DashboardConfig
 from common.dashboard_arrow import send_strips
-from common.dashboard_blueprint import _series_view
+from common.dashboard_blueprint import BLUE, GREEN, ORANGE, PURPLE, RED, ROLE_COLOR, _series_view
 from common.dashboard_blueprint import _world_view as _arms_view
 from common.dashboard_logger import StationLogger, _time_columns
 from common.errors import ConfigError
@@ -65,42 +65,33 @@ ROLLING_TEACHER_SCALARS = (
 )
 ROLLING_SCALARS = {"student": ROLLING_STUDENT_SCALARS, "teacher": ROLLING_TEACHER_SCALARS}
 
-_BLUE, _ORANGE, _GREEN, _RED, _PURPLE, _GREY = (
-    (31, 119, 180),
-    (255, 127, 14),
-    (44, 160, 44),
-    (214, 39, 40),
-    (148, 103, 189),
-    (127, 127, 127),
-)
 _WOOD = (191, 140, 89)
 _DOUGH = (235, 200, 120)
 # Legend name and colour of the rolling signals (None: the station's colour).
 _SERIES = {
-    "position/y": ("y pin [m]", _BLUE),
-    "reference/y": ("y reference [m]", _ORANGE),
-    "position/z": ("z pin [m]", _BLUE),
-    "force/fy": ("f_y (Kalman) [N]", _BLUE),
-    "force/fy_abs": ("|f_y| (Kalman) [N]", _PURPLE),
-    "force/fz": ("f_z (Kalman) [N]", _BLUE),
-    "force/fz_ref": ("f_z reference [N]", _ORANGE),
-    "force/success_fy": ("success below [N]", _GREEN),
-    "force/stuck_fy": ("stuck above [N]", _RED),
-    "correction/gamma": ("γ correction button", _RED),
-    "correction/h_n": ("H: learned offset [N]", _PURPLE),
-    "correction/delta_n": ("δy: operator's offset [N]", _ORANGE),
-    "correction/u_n": ("u device output [N]", _GREEN),
-    "dough/thickness_mm": ("rolled zone thickness [mm]", _BLUE),
-    "dough/sinkage_mm": ("pin sinkage [mm]", _ORANGE),
-    "render/fy": ("f_y rendered [N]", _GREEN),
-    "render/fz": ("f_z rendered [N]", _GREEN),
-    "operator/fz": ("f_z operator's hand [N]", _RED),
+    "position/y": ("y pin [m]", BLUE),
+    "reference/y": ("y reference [m]", ORANGE),
+    "position/z": ("z pin [m]", BLUE),
+    "force/fy": ("f_y (Kalman) [N]", BLUE),
+    "force/fy_abs": ("|f_y| (Kalman) [N]", PURPLE),
+    "force/fz": ("f_z (Kalman) [N]", BLUE),
+    "force/fz_ref": ("f_z reference [N]", ORANGE),
+    "force/success_fy": ("success below [N]", GREEN),
+    "force/stuck_fy": ("stuck above [N]", RED),
+    "correction/gamma": ("γ correction button", RED),
+    "correction/h_n": ("H: learned offset [N]", PURPLE),
+    "correction/delta_n": ("δy: operator's offset [N]", ORANGE),
+    "correction/u_n": ("u device output [N]", GREEN),
+    "dough/thickness_mm": ("rolled zone thickness [mm]", BLUE),
+    "dough/sinkage_mm": ("pin sinkage [mm]", ORANGE),
+    "render/fy": ("f_y rendered [N]", GREEN),
+    "render/fz": ("f_z rendered [N]", GREEN),
+    "operator/fz": ("f_z operator's hand [N]", RED),
     "stage": ("stage (0 hover … 3 roll … 6 done)", None),
     "stroke": ("stroke", None),
     "network/delay_ms": ("delay [ms]", None),
     "network/lost": ("lost", None),
 }
-_ROLE_COLOR = {"student": _BLUE, "teacher": _GREEN}
 
 
 def _world_view() -> rrb.Spatial3DView:
@@ -281,7 +272,7 @@ def _log_rolling_static(
             stream.log(
                 entity,
                 rr.SeriesLines(
-                    names=f"{role}: {label}", colors=[color or _ROLE_COLOR[role]], widths=1.5
+                    names=f"{role}: {label}", colors=[color or ROLE_COLOR[role]], widths=1.5
                 ),
                 static=True,
             )

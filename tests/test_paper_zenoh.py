@@ -24,6 +24,12 @@ def test_teleteach_demo_learns_all_five_skills_over_zenoh(background_demo):
     ]
     print("\n" + "\n".join(rows))
     print("loop:", {r: results["loop"][r]["on_time_fraction"] for r in ("teacher", "student")})
+    # what a failed run leaves to read (its folder is removed): every skill's record, the
+    # limits crossed, the link and the demo's own summary
+    print("skills:", json.dumps(results["skills"]))
+    print("safety:", json.dumps(results["safety"]))
+    print("network:", json.dumps(results["network"]))
+    print(stdout[-3000:])
     assert [s["name"] for s in results["skills"]] == ["S1", "S2", "S3", "S4", "S5"]
     # the bound here is "learned"; the ≤ 8 cycles bound is the in-process
     # test's: over Zenoh S3's hand-over varies with the timing (7.3 and 10.3 cycles measured)
