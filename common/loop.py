@@ -6,7 +6,7 @@ back to back. If the loop falls more than ``catchup_ms`` behind (the VM stalls a
 of ms at times), the missed *control* ticks are not replayed: the simulated world is advanced
 through them, and they are counted as ``skipped``: under the last command (zero-order hold, as a
 real robot's plant keeps moving when its controller misses cycles) for at most ``zoh_max_ms``,
-then with the arm braked (gravity compensation and joint damping, no task force: a robot whose
+then with the arm braked (gravity compensated, its joints held where they stopped: a robot whose
 commands stop coming stops, as libfranka's does), counted as ``braked``. So the station's
 simulated time never lags wall time by more than ``catchup_ms`` plus one tick, no arm runs on a
 torque more than ``zoh_max_ms`` stale, and every skipped tick is reported. A loop that keeps

@@ -131,9 +131,14 @@ class Robot:
     def coast(self, n: int, braked: int = 0) -> None:
         """Advance ``n`` steps under the last command (zero-order hold), then ``braked`` steps
         with the arm braked: gravity and Coriolis compensated (MuJoCo's bias force of the step
-        before), every joint damped, no task force."""
+        before), every joint held where the brakes engaged, critically damped on its own
+        inertia, no task force."""
         for _ in range(n):
             self.sim.step(self.tau)
-        d = self.posture.d_brake_nm_s_rad
-        for _ in range(braked):
-            self.sim.brake_step(d)
+        if braked:
+            q_brake = self.sim.data.qpos[:7].copy()
+            w = self.posture.brake_omega_rad_s
+            m = self.sim.joint_inertia()
+            k, d = m * w * w, 2.0 * m * w
+            for _ in range(braked):
+                self.sim.brake_step(q_brake, k, d)

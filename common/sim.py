@@ -130,11 +130,19 @@ class PandaSim:
         self._ctrl[:] = tau
         mujoco.mj_step(self.model, self.data)
 
-    def brake_step(self, damping_nm_s_rad: float) -> None:
-        """One step with the arm braked: τ = bias(q, q̇) − d q̇ (gravity and Coriolis
-        compensated, every joint damped), as a robot whose commands stopped."""
+    def joint_inertia(self) -> np.ndarray:
+        """The arm joints' own inertia, the diagonal of the joint-space mass matrix M(q) (with
+        the armature) of the last step (kg m²)."""
+        m = self.model  # M is stored row by row (CSR), each row's diagonal element last
+        return self.data.M[m.M_rowadr[:7] + m.M_rownnz[:7] - 1].copy()
+
+    def brake_step(self, q_brake: np.ndarray, k_nm_rad: np.ndarray, d_nm_s_rad: np.ndarray) -> None:
+        """One step with the arm braked: τ = bias(q, q̇) + k (q_b − q) − d q̇ (gravity and
+        Coriolis compensated, every joint held at ``q_brake`` and damped; ``k`` and ``d`` per
+        joint), as a robot whose commands stopped."""
         self._brake[:] = self._qfrc_bias[:7]
-        self._brake -= damping_nm_s_rad * self._qvel[:7]
+        self._brake += k_nm_rad * (q_brake - self._qpos[:7])
+        self._brake -= d_nm_s_rad * self._qvel[:7]
         self.step(self._brake)
 
     def _friction(self) -> None:

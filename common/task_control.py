@@ -33,8 +33,18 @@ class PostureConfig:
     d_null_nm_s_rad: float = 2.0
     dq_brake_fraction: float = 0.9  # start braking a joint at this fraction of its speed limit
     d_brake_nm_s_rad: float = 20.0
+    # a stalled arm's brakes hold each joint where they engaged, as a Panda's do: a critically
+    # damped hold of this natural frequency on each joint's own inertia (its stiffness
+    # M_jj ω², 1-2·10⁴ N m/rad on the shoulder joints) stops an arm moving at 0.25 m/s within
+    # 3 mm, and gives a pressed tool's reaction (about 10 N m there at 20 N) under 1 mm: the
+    # tool neither rises off its contact nor sinks into it; 0.1 of the step's stability limit
+    brake_omega_rad_s: float = 100.0
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.brake_omega_rad_s <= 300.0:
+            raise ValueError(
+                f"brake_omega_rad_s must be in (0, 300] rad/s, got {self.brake_omega_rad_s}"
+            )
         for name in ("k_rot_nm_rad", "d_rot_nm_s_rad", "k_null_nm_rad", "d_null_nm_s_rad"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")

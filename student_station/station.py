@@ -344,6 +344,7 @@ class StudentStation(StationClock):
             self._ref.omega,
             port.e_in,
             port.e_out,
+            self.safety.weight,
         )
 
     # -- reporting ------------------------------------------------------------------------

@@ -13,23 +13,40 @@ def render_force(f_ext_s: np.ndarray, render_gain: float = 1.0) -> np.ndarray:
     return -render_gain * np.asarray(f_ext_s, dtype=float)
 
 
-def gains_vector(pd_plus: Gains, hold: Gains) -> np.ndarray:
-    """The gains :func:`command` reads: K_t, D_t of the pull, K_hold, D_hold."""
-    return np.array([pd_plus.k_n_m, pd_plus.d_n_s_m, hold.k_n_m, hold.d_n_s_m])
+def gains_vector(pd_plus: Gains, hold: Gains, hold_normal: Gains) -> np.ndarray:
+    """The gains :func:`command` reads: K_t, D_t of the pull, K_hold, D_hold across the table
+    (x, y), then along its normal (z)."""
+    return np.array(
+        [pd_plus.k_n_m, pd_plus.d_n_s_m, hold.k_n_m, hold.d_n_s_m, hold_normal.k_n_m,
+         hold_normal.d_n_s_m]
+    )  # fmt: skip
 
 
-@kernel("void(f8, f8, in1, in1, in1, f8, in1, in1, in1, f8[::1], f8[::1], f8[::1])")
-def command(eta_s, w, x_s, xd_s, f_render, d_z, x, xd, x_hold, gains, u_remote, u):
+def hold_force(x_hold: np.ndarray, x: np.ndarray, xd: np.ndarray, gains: np.ndarray) -> np.ndarray:
+    """The handle's safe state: K_hold (x_hold − x) − D_hold ẋ, its gains per axis from
+    :func:`gains_vector`, no force feed-forward."""
+    k = np.array([gains[2], gains[2], gains[4]])
+    d = np.array([gains[3], gains[3], gains[5]])
+    return k * (x_hold - x) - d * xd
+
+
+@kernel("void(f8, f8, f8, in1, in1, in1, f8, in1, in1, in1, f8[::1], f8[::1], f8[::1])")
+def command(eta_s, hold_s, w, x_s, xd_s, f_render, d_z, x, xd, x_hold, gains, u_remote, u):
     """The handle's task force into ``u`` (and its remote part into ``u_remote``):
 
-    u_remote = w (η u_t + D_z) + f_render: the η-gated PD+ pull u_t = K_t (x_s − x) +
-    D_t (ẋ_s − ẋ) of the TR towards the SR (P1 (1)-(2)), a damper −d_z ż along the table's
-    normal against a delayed contact (0 on a fast link), and the SR's rendered contact
-    ``f_render``; while the coupling ramps in (``w`` < 1) the safe hold K_hold (x_hold − x) −
-    D_hold ẋ is added with weight 1 − w."""
-    k_t, d_t, k_h, d_h = gains[0], gains[1], gains[2], gains[3]
+    u_remote = w (a u_t + D_z) + f_render: the PD+ pull u_t = K_t (x_s − x) + D_t (ẋ_s − ẋ)
+    of the TR towards the SR (P1 (1)-(2)) with weight a = max(η, h_s), a damper −d_z ż along
+    the table's normal against a delayed contact (0 on a fast link), and the SR's rendered
+    contact ``f_render``; while the coupling ramps in (``w`` < 1) the safe hold
+    K_hold (x_hold − x) − D_hold ẋ (per axis) is added with weight 1 − w. P1 gates the pull
+    by η alone; h_s, the weight of the SR's safety hold, adds it while the SR cannot follow:
+    the operator feels the held arm where it is, rather than pushing the handle on into space
+    the SR was stopped from entering."""
+    k_t, d_t = gains[0], gains[1]
+    a = max(eta_s, hold_s)
     for i in range(3):
-        pull = eta_s * (k_t * (x_s[i] - x[i]) + d_t * (xd_s[i] - xd[i]))
+        k_h, d_h = (gains[4], gains[5]) if i == 2 else (gains[2], gains[3])
+        pull = a * (k_t * (x_s[i] - x[i]) + d_t * (xd_s[i] - xd[i]))
         if i == 2:
             pull -= d_z * xd[2]
         r = w * pull + f_render[i]

@@ -20,12 +20,12 @@ from common.robot import Robot
 from common.safety import ReleaseBrake, Safety, log_crossings
 from common.scenario import Scenario
 from common.station_base import Divergence, PeerLink, StationClock
-from common.task_control import InertiaShaper, hold_force, inertial_wrench
+from common.task_control import InertiaShaper, inertial_wrench
 from common.trace import Trace
 from common.transport import Transport
 from netem.model import Impairment
 from teacher_station.config import TeacherConfig
-from teacher_station.controller import command, gains_vector, render_force
+from teacher_station.controller import command, gains_vector, hold_force, render_force
 from teacher_station.operator import OperatorOutput, ScriptedOperator
 
 if TYPE_CHECKING:
@@ -73,7 +73,10 @@ class TeacherStation(StationClock):
         self._coasted = 0  # ticks coasted through since the last tick
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         self.tdpa = TeacherPassivity(cfg.tdpa)
-        self._gains = gains_vector(cfg.pd_plus, cfg.hold)
+        # the safe hold is compliant until the student is first there; from its first loss on it
+        # stands in for the contact it rendered, stiff along the normal (cfg.hold_normal)
+        self._gains = gains_vector(cfg.pd_plus, cfg.hold, cfg.hold)
+        self._gains_lost = gains_vector(cfg.pd_plus, cfg.hold, cfg.hold_normal)
         self.dashboard = dashboard  # Rerun logging (common.dashboard_logger), decimated and batched
         self.delay_damping = 0.0  # N s/m, see TdpaConfig.delay_damping_n_m
         every = max(1, round(1.0 / (cfg.trace_hz * self.dt)))
@@ -147,6 +150,7 @@ class TeacherStation(StationClock):
             self.scenario_t0_clock = self.clock()
         if event == "lost":
             self.x_hold = self.robot.x.copy()
+            self._gains = self._gains_lost
         elif event == "present":  # observe the channel's energy from the peer's first message
             self.tdpa.port.restart(link.last.e_in)
 
@@ -174,11 +178,11 @@ class TeacherStation(StationClock):
             delay = link.delay_s
             self.delay_damping = self.tdpa.delay_damping(None if delay is None else 2.0 * delay)
             command(
-                student.eta, w, x_s, student.xd, f_render, self.delay_damper(f_render), x, xd,
-                self.x_hold, self._gains, u_remote, u,
+                student.eta, student.hold, w, x_s, student.xd, f_render,
+                self.delay_damper(f_render), x, xd, self.x_hold, self._gains, u_remote, u,
             )  # fmt: skip
             return u
-        return hold_force(self.x_hold, x, xd, self.cfg.hold)
+        return hold_force(self.x_hold, x, xd, self._gains)
 
     def _add_handle_dynamics(self, u: np.ndarray, xd: np.ndarray) -> np.ndarray:
         """Add the handle's shaping and Coriolis forces to ``u``; returns the Coriolis wrench."""
