@@ -201,22 +201,11 @@ class StudentPassivity:
         # three numbers each: plain floats (numpy costs more per call than this arithmetic)
         f = [weight * c for c in f_ext.tolist()]
         v_d0, v = xd_d.tolist(), xd.tolist()
-        v_d = list(v_d0)
         self.alpha = self.beta = 0.0
         damping = [0.0, 0.0, 0.0]
-        v_ret_paid = [0.0, 0.0, 0.0]  # the part of ẋ_d paid from the force channel
         drift = self.drift.tolist()
-        if cfg.enabled and any(drift):
-            # return the drift at 1/drift_return_s; if that drives the robot into its contact,
-            # pay for it with the operator's forwarded energy (the force channel's surplus)
-            v_ret = [-c / cfg.drift_return_s for c in drift]
-            cost = _dot(f, v_ret) * dt
-            if cost <= 0.0:
-                v_d = [a + b for a, b in zip(v_d, v_ret, strict=True)]
-            elif cost <= fport.available(peer_e_in_force):
-                v_d = [a + b for a, b in zip(v_d, v_ret, strict=True)]
-                fport.e_out += cost
-                v_ret_paid = v_ret
+        # the part of ẋ_d paid from the force channel: the drift's return
+        v_d, v_ret_paid = self._return_drift(v_d0, f, drift, peer_e_in_force, dt)
         v2 = _dot(v, v)
         # the velocity–force pair: out when the reference drives the robot into its contact
         p_ref = _dot(f, [a - b for a, b in zip(v_d, v_ret_paid, strict=True)])
@@ -248,6 +237,26 @@ class StudentPassivity:
                 [min(max(drift[i] + (v_d[i] - v_d0[i]) * dt, -lim), lim) for i in range(3)]
             )
         return self.drift, np.array(v_d), np.array(damping)
+
+    def _return_drift(
+        self, v_d0: list, f: list, drift: list, peer_e_in_force: float, dt: float
+    ) -> tuple[list, list]:
+        """(ẋ_d with the drift's return added, the part of it paid from the force channel):
+        the drift returns at 1/drift_return_s; where that drives the robot into its contact it
+        is paid with the operator's forwarded energy (the force channel's surplus), and where
+        that is short it waits."""
+        cfg, fport = self.cfg, self.force_port
+        v_d, paid = list(v_d0), [0.0, 0.0, 0.0]
+        if cfg.enabled and any(drift):
+            v_ret = [-c / cfg.drift_return_s for c in drift]
+            cost = _dot(f, v_ret) * dt
+            if cost <= 0.0:
+                v_d = [a + b for a, b in zip(v_d, v_ret, strict=True)]
+            elif cost <= fport.available(peer_e_in_force):
+                v_d = [a + b for a, b in zip(v_d, v_ret, strict=True)]
+                fport.e_out += cost
+                paid = v_ret
+        return v_d, paid
 
     def state(self) -> dict:
         return {

@@ -132,10 +132,13 @@ class Robot:
         """Advance ``n`` steps under the last command (zero-order hold), then ``braked`` steps
         with the arm braked: gravity and Coriolis compensated (MuJoCo's bias force of the step
         before), every joint held where the brakes engaged, critically damped on its own
-        inertia, no task force."""
+        inertia, no task force. A braked arm has the external tool force (the operator's hand)
+        taken off: its station does not step the hand through the stall, and its last force,
+        held, would push the braked arm on; the station sets it again on its next tick."""
         for _ in range(n):
             self.sim.step(self.tau)
         if braked:
+            self.apply_tool_force(np.zeros(3))
             q_brake = self.sim.data.qpos[:7].copy()
             w = self.posture.brake_omega_rad_s
             m = self.sim.joint_inertia()

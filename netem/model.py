@@ -144,31 +144,13 @@ class Impairment:
             self._refill()
             i = 0
         self._i = i + 1
-        if self._loss:
-            u = self._u_loss[i]
-            if self._gilbert:
-                lost = self._bad = (u >= self._r) if self._bad else (u < self._p)
-            else:
-                lost = u < self._loss
-            if lost:
-                self._lost_random += 1
-                if not self._prev_lost:
-                    self._bursts += 1
-                self._prev_lost = True
-                return
-            self._prev_lost = False
+        if self._loss and self._lost(self._u_loss[i]):
+            return
         t = now
         if self._s_per_byte:
-            link = self._link
-            while link and link[0] <= now:
-                link.popleft()
-            if len(link) >= self._limit:
-                self._queue_drops += 1
+            t = self._serialised(len(payload), now)
+            if t is None:  # the queue is full
                 return
-            free = self._link_free
-            t = (now if now > free else free) + len(payload) * self._s_per_byte
-            self._link_free = t
-            link.append(t)
         if self._jitter:
             d = self._delay + self._u_jit[i]
             if d < 0.0:
@@ -199,6 +181,35 @@ class Impairment:
             self._held = (t + REORDER_HOLD_S, payload, now, dup)
             return
         self._push(t, payload, now, dup)
+
+    def _lost(self, u: float) -> bool:
+        """Whether the message drawn ``u`` is lost (Bernoulli, or the Gilbert–Elliott chain's
+        step); counts losses and bursts."""
+        if self._gilbert:
+            lost = self._bad = (u >= self._r) if self._bad else (u < self._p)
+        else:
+            lost = u < self._loss
+        if lost:
+            self._lost_random += 1
+            if not self._prev_lost:
+                self._bursts += 1
+        self._prev_lost = lost
+        return lost
+
+    def _serialised(self, size: int, now: float) -> float | None:
+        """When a message of ``size`` bytes offered at ``now`` has left the rate-limited link
+        (its queue of ``limit`` messages), or None if that queue is full (counted)."""
+        link = self._link
+        while link and link[0] <= now:
+            link.popleft()
+        if len(link) >= self._limit:
+            self._queue_drops += 1
+            return None
+        free = self._link_free
+        t = (now if now > free else free) + size * self._s_per_byte
+        self._link_free = t
+        link.append(t)
+        return t
 
     def release(self, now: float) -> list[bytes]:
         """Every message due by ``now``, in delivery order (removed from the layer). Due times

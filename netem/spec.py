@@ -205,83 +205,105 @@ def _number_unit(raw: str, where: str, key: str, example: str) -> tuple[float, s
 
 
 # One spec or table value → (NetemConfig field, value); checks the unit and the range.
+def _time(key: str, value: Any, where: str) -> float:
+    if isinstance(value, str):
+        x, unit = _number_unit(value, where, key, "50ms")
+        if unit not in _TIME_UNITS:
+            raise _fail(where, key, value, "unknown time unit; use us, ms or s")
+        return x * _TIME_UNITS[unit]
+    if _is_number(value):
+        return float(value)
+    raise _fail(where, key, value, "expected a time, e.g. 50ms")
+
+
+def _probability(key: str, value: Any, where: str) -> float:
+    if isinstance(value, str):
+        x, unit = _number_unit(value, where, key, "5%")
+        if unit not in ("", "%"):
+            raise _fail(where, key, value, "unknown unit; use 5% or 0.05")
+        if unit == "%":
+            return x / 100.0
+        if x > 1:
+            raise _fail(where, key, value, "ambiguous probability; use 5% or 0.05")
+        return x
+    if _is_number(value):
+        if value > 1:
+            raise _fail(where, key, value, "ambiguous probability; use '5%' or 0.05")
+        return float(value)
+    raise _fail(where, key, value, "expected a probability, e.g. 5% or 0.05")
+
+
+def _burst(key: str, value: Any, where: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, str):
+        x, unit = _number_unit(value, where, key, "4")
+        if unit:
+            raise _fail(where, key, value, "expected a bare number of messages, e.g. 4")
+        return x
+    if _is_number(value):
+        return float(value)
+    raise _fail(where, key, value, "expected a mean burst length, e.g. 4")
+
+
+def _rate(key: str, value: Any, where: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, str):
+        x, unit = _number_unit(value, where, key, "1mbit")
+        if unit not in _RATE_UNITS:
+            raise _fail(
+                where, key, value, "unknown rate unit; use bit, kbit, mbit, gbit or bps, kbps, mbps"
+            )
+        return x * _RATE_UNITS[unit]
+    if _is_number(value):
+        return float(value)
+    raise _fail(where, key, value, "expected a rate, e.g. 1mbit")
+
+
+def _integer(key: str, value: Any, where: str) -> int | None:
+    if value is None and key == "seed":
+        return None
+    if isinstance(value, str):
+        if not _INTEGER.match(value.strip()):
+            raise _fail(where, key, value, "expected an integer")
+        return int(value.strip())
+    if isinstance(value, int):
+        return value
+    raise _fail(where, key, value, "expected an integer")
+
+
+def _dist(key: str, value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise _fail(where, key, value, "expected one of " + ", ".join(DISTS))
+    return value.strip().lower()
+
+
+# The converter of each key's value, and the NetemConfig field it fills.
+_CONVERTERS = {
+    "delay": (_time, "delay_ms"),
+    "jitter": (_time, "jitter_ms"),
+    "loss": (_probability, "loss"),
+    "dup": (_probability, "dup"),
+    "reorder": (_probability, "reorder"),
+    "burst": (_burst, "burst"),
+    "rate": (_rate, "rate_bps"),
+    "limit": (_integer, "limit"),
+    "seed": (_integer, "seed"),
+    "dist": (_dist, "dist"),
+}
+
+
 def _convert(key: str, value: Any, where: str) -> tuple[str, Any]:
-    name = {"delay": "delay_ms", "jitter": "jitter_ms", "rate": "rate_bps"}.get(key, key)
+    """The NetemConfig field named by ``key`` and its value, converted and range-checked."""
     if isinstance(value, bool):
         raise _fail(where, key, value, "expected a number or a string")
-    if key in ("delay", "jitter"):
-        if isinstance(value, str):
-            x, unit = _number_unit(value, where, key, "50ms")
-            if unit not in _TIME_UNITS:
-                raise _fail(where, key, value, "unknown time unit; use us, ms or s")
-            out: Any = x * _TIME_UNITS[unit]
-        elif _is_number(value):
-            out = float(value)
-        else:
-            raise _fail(where, key, value, "expected a time, e.g. 50ms")
-    elif key in ("loss", "dup", "reorder"):
-        if isinstance(value, str):
-            x, unit = _number_unit(value, where, key, "5%")
-            if unit not in ("", "%"):
-                raise _fail(where, key, value, "unknown unit; use 5% or 0.05")
-            if unit == "":
-                if x > 1:
-                    raise _fail(where, key, value, "ambiguous probability; use 5% or 0.05")
-                out = x
-            else:
-                out = x / 100.0
-        elif _is_number(value):
-            if value > 1:
-                raise _fail(where, key, value, "ambiguous probability; use '5%' or 0.05")
-            out = float(value)
-        else:
-            raise _fail(where, key, value, "expected a probability, e.g. 5% or 0.05")
-    elif key == "burst":
-        if value is None:
-            return name, None
-        if isinstance(value, str):
-            x, unit = _number_unit(value, where, key, "4")
-            if unit:
-                raise _fail(where, key, value, "expected a bare number of messages, e.g. 4")
-            out = x
-        elif _is_number(value):
-            out = float(value)
-        else:
-            raise _fail(where, key, value, "expected a mean burst length, e.g. 4")
-    elif key == "rate":
-        if value is None:
-            return name, None
-        if isinstance(value, str):
-            x, unit = _number_unit(value, where, key, "1mbit")
-            if unit not in _RATE_UNITS:
-                raise _fail(
-                    where,
-                    key,
-                    value,
-                    "unknown rate unit; use bit, kbit, mbit, gbit or bps, kbps, mbps",
-                )
-            out = x * _RATE_UNITS[unit]
-        elif _is_number(value):
-            out = float(value)
-        else:
-            raise _fail(where, key, value, "expected a rate, e.g. 1mbit")
-    elif key in ("limit", "seed"):
-        if value is None and key == "seed":
-            return name, None
-        if isinstance(value, str):
-            if not _INTEGER.match(value.strip()):
-                raise _fail(where, key, value, "expected an integer")
-            out = int(value.strip())
-        elif isinstance(value, int):
-            out = value
-        else:
-            raise _fail(where, key, value, "expected an integer")
-    elif key == "dist":
-        if not isinstance(value, str):
-            raise _fail(where, key, value, "expected one of " + ", ".join(DISTS))
-        out = value.strip().lower()
-    else:  # pragma: no cover - callers check the key first
+    if key not in _CONVERTERS:  # pragma: no cover - callers check the key first
         raise _fail(where, key, value, "unknown key")
+    convert, name = _CONVERTERS[key]
+    out = convert(key, value, where)
+    if out is None:  # burst, rate and seed may be left unset
+        return name, None
     problem = _field_problem(name, out)
     if problem is not None:
         raise _fail(where, key, value, problem)

@@ -141,18 +141,8 @@ class EnergyTank:
         u = np.asarray(u_f, dtype=float).tolist()
         v = np.asarray(xd, dtype=float).tolist()
         self._settle(v, dt)
-        if self.level_j < cfg.e_max_j:  # σ: recycle the damper's dissipation
-            self.level_j += dissipated_w * dt
-            self.refilled_j += dissipated_w * dt
-            if self.level_j > cfg.e_max_j:
-                self.discarded_j += self.level_j - cfg.e_max_j
-                self.level_j = cfg.e_max_j
-        b = (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) * dt  # the reservation E(s) = a s² + b s
-        a = 0.0
-        if mobility is not None:
-            m = np.asarray(mobility, dtype=float).tolist()
-            a = sum(u[i] * m[i][j] * u[j] for i in range(3) for j in range(3))
-            a *= 0.5 * dt * dt
+        self._refill(dissipated_w * dt)
+        a, b = _reservation(u, v, mobility, dt)
         scale = 1.0
         if not (math.isfinite(a) and math.isfinite(b)):
             # nothing is known of the energy it would inject: hold it back
@@ -177,6 +167,16 @@ class EnergyTank:
         self._u_prev = tuple(out) if finite or cfg.enabled else (0.0, 0.0, 0.0)
         self._xd_prev = tuple(v) if all(map(math.isfinite, v)) else (0.0, 0.0, 0.0)
         return np.array(out), scale
+
+    def _refill(self, energy_j: float) -> None:
+        """σ: the damper's dissipation back into the tank, up to e_max (the rest discarded)."""
+        cfg = self.cfg
+        if self.level_j < cfg.e_max_j:
+            self.level_j += energy_j
+            self.refilled_j += energy_j
+            if self.level_j > cfg.e_max_j:
+                self.discarded_j += self.level_j - cfg.e_max_j
+                self.level_j = cfg.e_max_j
 
     def _settle(self, xd: list[float], dt: float) -> None:
         """Replace the last tick's reservation by the work its command really did."""
@@ -238,3 +238,15 @@ def task_energy_j(f_d: float, k_env: float, k_imp: float = 0.0) -> float:
         raise ValueError(f"k_imp must be >= 0 N/m, got {k_imp}")
     delta = f_d / k_env
     return 0.5 * f_d * delta + 0.5 * k_imp * delta * delta
+
+
+def _reservation(u: list[float], v: list[float], mobility, dt: float) -> tuple[float, float]:
+    """(a, b) of the reservation E(s) = a s² + b s of a command ``u`` held over ``dt`` from
+    the velocity ``v``: b = u·v dt, a = ½ uᵀΛ⁻¹u dt² (0 without ``mobility`` Λ⁻¹)."""
+    b = (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) * dt
+    a = 0.0
+    if mobility is not None:
+        m = np.asarray(mobility, dtype=float).tolist()
+        a = sum(u[i] * m[i][j] * u[j] for i in range(3) for j in range(3))
+        a *= 0.5 * dt * dt
+    return a, b

@@ -26,11 +26,11 @@ class TeacherConfig:
     pull_prediction_s: float = 0.1
     shaping: ShapingConfig = field(default_factory=ShapingConfig)  # the handle's apparent mass
     hold: Gains = field(default_factory=lambda: Gains(300.0, 40.0))  # handle safe state
-    # the safe state along the table's normal once the student has been there (while the link
-    # is lost, and as it ramps back in): as stiff as the coupling it stands in for, so that the operator's press (up to
-    # 20 N) sinks the handle little more than 1 cm while no contact is rendered, and a student
-    # back from a stall finds the handle where its tool is, not pressed centimetres into
-    # the table; across the table the handle stays compliant and follows the hand
+    # the safe state along the table's normal once the student has been there (while the
+    # link is lost, and as it ramps back in): as stiff as the coupling it stands in for, so
+    # that the operator's press (up to 20 N) sinks the handle little more than 1 cm while no
+    # contact is rendered, and a student back from a stall finds the handle where its tool
+    # is, not pressed centimetres into the table; across the table it follows the hand
     hold_normal: Gains = field(default_factory=lambda: Gains(1500.0, 80.0))
     safety: SafetyConfig = field(default_factory=SafetyConfig)  # the arm's reflexes
     release: ReleaseConfig = field(default_factory=ReleaseConfig)  # a released handle is braked

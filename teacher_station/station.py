@@ -262,11 +262,7 @@ class TeacherStation(StationClock):
 
     def coast(self, n: int, braked: int = 0) -> None:
         """``n`` ticks missed under the last torque, then ``braked`` with the arm braked."""
-        self.robot.coast(n)
-        if braked:  # the hand's last force, held, would drag the damped arm away while the
-            # operator is not stepped (a real Panda's brakes hold against a hand)
-            self.robot.apply_tool_force(np.zeros(3))
-            self.robot.coast(0, braked)
+        self.robot.coast(n, braked)  # braked: the hand's force off (Robot.coast)
         n += braked
         self.k += n
         self._coasted += n

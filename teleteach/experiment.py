@@ -8,7 +8,6 @@ Each run writes ``<out>/<run>/results.json`` beside its traces and skills; a run
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import os
@@ -28,6 +27,7 @@ from student_station.skill_file import SkillLibrary
 from teacher_station.config import TeacherConfig
 from teleteach.results import build_results, netem_entry, skills_from_trace
 from teleteach.runtime import InprocRun, run_inproc, write_station_outputs
+from teleteach.summary import summary_row, write_summary_csv
 
 TRANSPORTS = ("inproc", "zenoh")
 TDPA_CHOICES = {"on": (True,), "off": (False,), "both": (False, True)}
@@ -298,7 +298,6 @@ def _run_inproc_pool(
             bar.update(task, completed=base + duration)
         return
     import multiprocessing as mp
-    import queue as queue_mod
 
     ctx = mp.get_context("spawn")  # a clean interpreter per worker (no forked MuJoCo state)
     with ctx.Manager() as manager, ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
@@ -320,80 +319,28 @@ def _run_inproc_pool(
             ): i
             for i in todo
         }
-        seen = dict.fromkeys(todo, 0.0)
-        pending = set(futures)
-        while pending:
-            finished = {f for f in pending if f.done()}
-            for f in finished:
-                i = futures[f]
-                results[i] = f.result()  # a failed run raises here, with its reason
-                seen[i] = duration
-            pending -= finished
-            try:
-                while True:
-                    key, t_s = progress_q.get(timeout=0.2 if pending else 0.0)
-                    if results[key] is None:
-                        seen[key] = max(seen[key], t_s)
-            except queue_mod.Empty:
-                pass
-            bar.update(task, completed=sum(seen.values()))
+        _collect(futures, progress_q, results, duration, bar, task)
 
 
-def _mean(values: list) -> float | None:
-    values = [v for v in values if v is not None]
-    return sum(values) / len(values) if values else None
+def _collect(futures: dict, progress_q, results: list, duration: float, bar, task) -> None:
+    """Wait for the pool's runs (``futures``: future → run index) into ``results``, feeding
+    the progress bar from the workers' ``progress_q``; a failed run raises with its reason."""
+    import queue as queue_mod
 
-
-def summary_row(results: dict) -> dict:
-    """One CSV row: the run (profile, TDPA, seed), per skill learned / cycles / Ω / errors, and
-    the passivity and network figures."""
-    netem, net, pas = results["netem"], results["network"], results["passivity"]
-    skills = results["skills"]
-    row = {
-        "scenario": results["scenario"],
-        "transport": results["transport"],
-        "profile": netem.get("label", "none"),
-        "delay_ms": netem.get("delay_ms"),
-        "jitter_ms": netem.get("jitter_ms"),
-        "loss": netem.get("loss"),
-        "burst": netem.get("burst"),
-        "tdpa": results["tdpa"],
-        "seed": results["seed"],
-        "skills_learned": sum(bool(s["learned"]) for s in skills),
-        "skills": len(skills),
-        "mean_cycles": _mean([s["cycles_to_learn"] for s in skills]),
-        "mean_motion_rmse_m": _mean([s["motion_rmse_m"] for s in skills]),
-        "mean_force_rmse_n": _mean([s["force_rmse_n"] for s in skills]),
-        "diverged": pas["diverged"],
-        "min_channel_energy_j": pas["min_channel_energy_j"],
-        "dissipated_j": pas["dissipated_j"],
-        "sent": net["sent"],
-        "received": net["received"],
-        "lost": net["lost"],
-        "rejected": net["rejected"],
-        "duplicates": net["duplicates"],
-        "reordered": net["reordered"],
-        "late": net["late"],
-        "mean_delay_ms": net["mean_delay_ms"],
-        "p99_delay_ms": net["p99_delay_ms"],
-        "teleop_xy_rmse_m": results["teleop"]["xy_rmse_m"],
-        "teleop_force_rmse_n": results["teleop"]["force_rmse_n"],
-        "wall_s": results["wall_s"],
-        "sim_s": results["sim_s"],
-    }
-    for s in skills:
-        for key in ("learned", "cycles_to_learn", "omega_learned", "motion_rmse_m", "force_rmse_n"):
-            row[f"{s['name']}.{key}"] = s[key]
-    return row
-
-
-def write_summary_csv(all_results: list[dict], path: Path) -> Path:
-    rows = [summary_row(r) for r in all_results]
-    fields: list[str] = []
-    for row in rows:
-        fields += [k for k in row if k not in fields]
-    with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
+    seen = dict.fromkeys(futures.values(), 0.0)
+    pending = set(futures)
+    while pending:
+        finished = {f for f in pending if f.done()}
+        for f in finished:
+            i = futures[f]
+            results[i] = f.result()
+            seen[i] = duration
+        pending -= finished
+        try:
+            while True:
+                key, t_s = progress_q.get(timeout=0.2 if pending else 0.0)
+                if results[key] is None:
+                    seen[key] = max(seen[key], t_s)
+        except queue_mod.Empty:
+            pass
+        bar.update(task, completed=sum(seen.values()))

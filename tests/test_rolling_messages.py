@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from common.errors import MessageError
-from common.messages import MessageLimits, TeacherState, decode, encode
+from common.messages import SCHEMA_VERSION, MessageLimits, TeacherState, decode, encode
 from common.receiver import Receiver
 from common.rolling_messages import RollingStudentState, RollingTeacherState
 
@@ -103,7 +103,7 @@ def test_any_single_byte_corruption_is_a_message_error_or_a_valid_message(pos, v
 
 def test_a_map_from_another_encoder_takes_the_general_path():
     m = student()
-    d = {"v": 2, "k": "rolling_student"}
+    d = {"v": SCHEMA_VERSION, "k": "rolling_student"}
     for name, value in m._asdict().items():
         d[name] = value.tolist() if isinstance(value, np.ndarray) else value
     back = decode(msgpack.packb(d), "rolling_student", LIMITS)

@@ -196,12 +196,9 @@ class RollingTeacherStation(StationClock):
             log.arm(t, None, self.robot.dyn.skeleton(), self.robot.x, self.f_m)
 
     def coast(self, n: int, braked: int = 0) -> None:
-        """``n`` ticks missed under the last torque, then ``braked`` with the arm braked and the
-        hand's force off (held, it would drag the braked handle while the hand is not stepped)."""
-        self.robot.coast(n)
-        if braked:
-            self.robot.apply_tool_force(np.zeros(3))
-            self.robot.coast(0, braked)
+        """``n`` ticks missed under the last torque, then ``braked`` with the arm braked (and the
+        hand's force off, :meth:`Robot.coast`)."""
+        self.robot.coast(n, braked)
         self.k += n + braked
 
     def report(self) -> dict:
