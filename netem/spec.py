@@ -205,15 +205,28 @@ def _number_unit(raw: str, where: str, key: str, example: str) -> tuple[float, s
 
 
 # One spec or table value → (NetemConfig field, value); checks the unit and the range.
-def _time(key: str, value: Any, where: str) -> float:
+def _scaled(key: str, value: Any, where: str, example: str, units: dict, bad_unit: str) -> float:
+    """A number, or a string of a number and one of ``units`` (its scale), e.g. ``example``."""
     if isinstance(value, str):
-        x, unit = _number_unit(value, where, key, "50ms")
-        if unit not in _TIME_UNITS:
-            raise _fail(where, key, value, "unknown time unit; use us, ms or s")
-        return x * _TIME_UNITS[unit]
+        x, unit = _number_unit(value, where, key, example)
+        if unit not in units:
+            raise _fail(where, key, value, bad_unit)
+        return x * units[unit]
     if _is_number(value):
         return float(value)
-    raise _fail(where, key, value, "expected a time, e.g. 50ms")
+    raise _fail(where, key, value, f"expected {_EXPECTED[key]}, e.g. {example}")
+
+
+_EXPECTED = {
+    "delay": "a time",
+    "jitter": "a time",
+    "burst": "a mean burst length",
+    "rate": "a rate",
+}
+
+
+def _time(key: str, value: Any, where: str) -> float:
+    return _scaled(key, value, where, "50ms", _TIME_UNITS, "unknown time unit; use us, ms or s")
 
 
 def _probability(key: str, value: Any, where: str) -> float:
@@ -236,29 +249,15 @@ def _probability(key: str, value: Any, where: str) -> float:
 def _burst(key: str, value: Any, where: str) -> float | None:
     if value is None:
         return None
-    if isinstance(value, str):
-        x, unit = _number_unit(value, where, key, "4")
-        if unit:
-            raise _fail(where, key, value, "expected a bare number of messages, e.g. 4")
-        return x
-    if _is_number(value):
-        return float(value)
-    raise _fail(where, key, value, "expected a mean burst length, e.g. 4")
+    bad = "expected a bare number of messages, e.g. 4"
+    return _scaled(key, value, where, "4", {"": 1.0}, bad)
 
 
 def _rate(key: str, value: Any, where: str) -> float | None:
     if value is None:
         return None
-    if isinstance(value, str):
-        x, unit = _number_unit(value, where, key, "1mbit")
-        if unit not in _RATE_UNITS:
-            raise _fail(
-                where, key, value, "unknown rate unit; use bit, kbit, mbit, gbit or bps, kbps, mbps"
-            )
-        return x * _RATE_UNITS[unit]
-    if _is_number(value):
-        return float(value)
-    raise _fail(where, key, value, "expected a rate, e.g. 1mbit")
+    bad = "unknown rate unit; use bit, kbit, mbit, gbit or bps, kbps, mbps"
+    return _scaled(key, value, where, "1mbit", _RATE_UNITS, bad)
 
 
 def _integer(key: str, value: Any, where: str) -> int | None:
