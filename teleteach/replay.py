@@ -19,6 +19,7 @@ import msgpack
 
 from common.lockstep import run_lockstep
 from common.loop import LoopStats
+from common.messages import SCHEMA_VERSION
 from common.scenario import Scenario, scenario_namer
 from student_station.config import StudentConfig
 from student_station.skill_file import SkillLibrary
@@ -72,16 +73,16 @@ class RecordedStream:
         pass
 
 
-def _kind(frame: bytes) -> object:
-    """The message kind ``k`` of a frame, or None if it holds none."""
+def _header(frame: bytes) -> tuple[object, object]:
+    """The message kind ``k`` and schema version ``v`` of a frame (None where it holds none)."""
     payload = _payload(frame)
     if len(payload) > 4096:
-        return None
+        return None, None
     try:
         data = msgpack.unpackb(payload, raw=False)
-        return data.get("k") if isinstance(data, dict) else None
     except Exception:  # not msgpack: the student's receiver will count it malformed
-        return None
+        return None, None
+    return (data.get("k"), data.get("v")) if isinstance(data, dict) else (None, None)
 
 
 def check_periodic(rec: Recording) -> list[Recorded]:
@@ -90,10 +91,16 @@ def check_periodic(rec: Recording) -> list[Recorded]:
     frames = rec.messages["teacher"]
     if not frames:
         raise RecordingError(f"{rec.path}: no teacher messages to replay")
-    kinds = {_kind(m.data) for m in frames[:50]}
+    kinds, versions = zip(*(_header(m.data) for m in frames[:50]), strict=True)
     if "rolling_teacher" in kinds:
         raise RecordingError(
             f"{rec.path}: a rolling (dough) recording; replay supports periodic scenarios only"
+        )
+    old = {v for v in versions if type(v) is int and v != SCHEMA_VERSION}
+    if old and SCHEMA_VERSION not in versions:
+        raise RecordingError(
+            f"{rec.path}: messages of schema v{min(old)}, this build reads v{SCHEMA_VERSION}; "
+            "replay it with the version that recorded it"
         )
     return frames
 

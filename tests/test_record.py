@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import msgpack
 import numpy as np
 import pytest
 from mcap.writer import Writer
@@ -18,7 +19,7 @@ from typer.testing import CliRunner
 from common.linkauth import Sealer, direction_key
 from common.lockstep import run_lockstep
 from common.loop import LoopStats
-from common.messages import TeacherState, encode
+from common.messages import SCHEMA_VERSION, TeacherState, encode
 from common.netutil import free_tcp_port, loopback_endpoint
 from common.scenario import load_scenario
 from common.transport import InprocBus
@@ -182,6 +183,16 @@ def test_a_rolling_recording_is_refused(tmp_path):
     w.add("teacher", 1, teacher_sealer().seal(b"\x82\xa1k\xafrolling_teacher\xa1v\x02"))
     w.close()
     with pytest.raises(RecordingError, match="periodic scenarios only"):
+        replay(path, tmp_path / "o", load_scenario(tiny_scenario(tmp_path, 2.0)), StudentConfig())
+
+
+def test_a_recording_of_another_schema_version_is_refused(tmp_path):
+    path = tmp_path / "v2.mcap"
+    old = msgpack.packb({"v": SCHEMA_VERSION - 1, "k": "teacher", "seq": 0})
+    w = RecordingWriter(path, "s1")
+    w.add("teacher", 1, teacher_sealer().seal(old))
+    w.close()
+    with pytest.raises(RecordingError, match=rf"v2.mcap: messages of schema v{SCHEMA_VERSION - 1}"):
         replay(path, tmp_path / "o", load_scenario(tiny_scenario(tmp_path, 2.0)), StudentConfig())
 
 
