@@ -22,14 +22,6 @@ def gains_vector(pd_plus: Gains, hold: Gains, hold_normal: Gains) -> np.ndarray:
     )  # fmt: skip
 
 
-def hold_force(x_hold: np.ndarray, x: np.ndarray, xd: np.ndarray, gains: np.ndarray) -> np.ndarray:
-    """The handle's safe state: K_hold (x_hold − x) − D_hold ẋ, its gains per axis from
-    :func:`gains_vector`, no force feed-forward."""
-    k = np.array([gains[2], gains[2], gains[4]])
-    d = np.array([gains[3], gains[3], gains[5]])
-    return k * (x_hold - x) - d * xd
-
-
 @kernel("void(f8, f8, f8, in1, in1, in1, f8, in1, in1, in1, f8[::1], f8[::1], f8[::1])")
 def command(eta_s, hold_s, w, x_s, xd_s, f_render, d_z, x, xd, x_hold, gains, u_remote, u):
     """The handle's task force into ``u`` (and its remote part into ``u_remote``):

@@ -25,7 +25,7 @@ from common.trace import Trace
 from common.transport import Transport
 from netem.model import Impairment
 from teacher_station.config import TeacherConfig
-from teacher_station.controller import command, gains_vector, hold_force, render_force
+from teacher_station.controller import command, gains_vector, render_force
 from teacher_station.operator import OperatorOutput, ScriptedOperator
 
 if TYPE_CHECKING:
@@ -182,7 +182,11 @@ class TeacherStation(StationClock):
                 self.delay_damper(f_render), x, xd, self.x_hold, self._gains, u_remote, u,
             )  # fmt: skip
             return u
-        return hold_force(self.x_hold, x, xd, self._gains)
+        u = np.empty(3)  # uncoupled (w = 0): the safe hold alone, through the same kernel
+        command(
+            0.0, 0.0, 0.0, x, ZERO3, ZERO3, 0.0, x, xd, self.x_hold, self._gains, u_remote, u
+        )  # fmt: skip
+        return u
 
     def _add_handle_dynamics(self, u: np.ndarray, xd: np.ndarray) -> np.ndarray:
         """Add the handle's shaping and Coriolis forces to ``u``; returns the Coriolis wrench."""
