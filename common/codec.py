@@ -104,10 +104,10 @@ def teacher_values(t, x, xd, f_h, e_in, e_out, e_in_f, out):
     out[12] = e_in_f
 
 
-@kernel("void(f8, in1, in1, in1, f8, in1, in1, f8, f8, f8, f8, f8[::1])")
-def student_values(t, x, xd, f_ext, eta, x_ref, f_ref, omega, e_in, e_out, hold, out):
+@kernel("void(f8, in1, in1, in1, f8, in1, in1, f8, f8, f8, f8[::1])")
+def student_values(t, x, xd, f_ext, eta, x_ref, f_ref, omega, e_in, e_out, out):
     """A student message's values after seq, in field order: t, x, xd, f_ext, eta, x_ref,
-    f_ref, omega, e_in, e_out, hold."""
+    f_ref, omega, e_in, e_out."""
     out[0] = t
     for i in range(3):
         out[1 + i] = x[i]
@@ -119,7 +119,6 @@ def student_values(t, x, xd, f_ext, eta, x_ref, f_ref, omega, e_in, e_out, hold,
     out[17] = omega
     out[18] = e_in
     out[19] = e_out
-    out[20] = hold
 
 
 @kernel("i8(bytes1, u1[::1], b1[::1], i8[::1], f8[::1], f8[::1], f8[::1])")

@@ -27,7 +27,7 @@ from common.rolling_messages import (
     rolling_bounds,
 )
 
-SCHEMA_VERSION = 3  # 2: the teacher's e_in_f (TDPA force channel); 3: the student's hold
+SCHEMA_VERSION = 2  # 2: the teacher's e_in_f (TDPA force channel)
 KINDS = ("teacher", "student", "rolling_teacher", "rolling_student")
 
 #: Rejections of the content of one message (results.json ``network.rejected``).
@@ -86,7 +86,6 @@ class StudentState(NamedTuple):
     omega: float  # learned base frequency, rad/s (>= 0)
     e_in: float = 0.0  # TDPA, J, as in TeacherState
     e_out: float = 0.0
-    hold: float = 0.0  # weight of the SR's safety hold, in [0, 1]: 1 while it cannot follow
 
     __eq__ = _equal
     __hash__ = None  # type: ignore[assignment]
@@ -139,7 +138,6 @@ class MessageLimits:
             "x_ref": (-p, p),
             "f_ref": (-f, f),
             "eta": (0.0, 1.0),
-            "hold": (0.0, 1.0),
             "omega": (0.0, float(self.max_omega_rad_s)),
             "e_in": e,
             "e_out": e,
@@ -184,7 +182,6 @@ _LAYOUT = {
         "omega": "scalar",
         "e_in": "scalar",
         "e_out": "scalar",
-        "hold": "scalar",
     },
     **ROLLING_LAYOUT,
 }
@@ -206,7 +203,7 @@ def encode(msg: Message) -> bytes:
         values = np.empty(len(fixed.slots) - 1)
         student_values(
             msg.t, msg.x, msg.xd, msg.f_ext, msg.eta, msg.x_ref, msg.f_ref, msg.omega, msg.e_in,
-            msg.e_out, msg.hold, values,
+            msg.e_out, values,
         )  # fmt: skip
     elif type(msg) in _ROLLING_KIND:
         kind = _ROLLING_KIND[type(msg)]
@@ -230,11 +227,10 @@ def _from_values(expect: str, seq: int, v: np.ndarray) -> Message:
     v.flags.writeable = False  # a decoded message is shared (Receiver.last)
     if expect == "teacher":  # t, x, xd, f_h, e_in, e_out, e_in_f
         return TeacherState(seq, s[0], v[1:4], v[4:7], v[7:10], s[10], s[11], s[12])
-    # t, x, xd, f_ext, eta, x_ref, f_ref, omega, e_in, e_out, hold
+    # t, x, xd, f_ext, eta, x_ref, f_ref, omega, e_in, e_out
     return StudentState(
-        seq, s[0], v[1:4], v[4:7], v[7:10], s[10], v[11:14], v[14:17], s[17], s[18], s[19],
-        s[20],
-    )  # fmt: skip
+        seq, s[0], v[1:4], v[4:7], v[7:10], s[10], v[11:14], v[14:17], s[17], s[18], s[19]
+    )
 
 
 def decode(payload: bytes, expect: str, limits: MessageLimits) -> Message:

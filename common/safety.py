@@ -194,17 +194,16 @@ class Safety:
         push down onto the table (−z) limited to ``press_max_n``, like an effort limit: a
         controller that asks for more (a stiff spring stretched by a delayed peer) cannot
         drive the tool into the table past it; the crossing itself is seen on the measured
-        force. A held arm is let go only to a calm command: while ``u`` pushes down harder
-        than ``press_max_n`` the hold goes on (a coupling to a peer far below would otherwise
-        throw the arm at the table the moment it resumes). Across the table it is let go to
-        any pull, ramped in over ``resume_s``: a peer dragging its handle sideways past a held
-        arm (the operator following the skill) would otherwise keep it held for good."""
+        force. A held arm is let go only to a calm command: while ``u`` asks more than
+        ``press_max_n`` the hold goes on (a coupling to a peer far away would otherwise throw
+        the arm at the table the moment it resumes)."""
         cfg = self.cfg
         if not cfg.enabled:
             return u
         s = self.weight
         if s > 0.0:
-            if u[2] < -cfg.press_max_n:
+            u0, u1, u2 = u.tolist()
+            if u0 * u0 + u1 * u1 + u2 * u2 > cfg.press_max_n * cfg.press_max_n:
                 self._calm_s = 0.0
                 s = self.weight = 1.0
             g = cfg.hold

@@ -344,7 +344,6 @@ class StudentStation(StationClock):
             self._ref.omega,
             port.e_in,
             port.e_out,
-            self.safety.weight,
         )
 
     # -- reporting ------------------------------------------------------------------------

@@ -62,7 +62,7 @@ def teacher(seq=7, **kw) -> TeacherState:
 def test_the_payload_is_the_schema_map_for_any_msgpack_reader(msg):
     kind = "student" if isinstance(msg, StudentState) else "teacher"
     data = msgpack.unpackb(encode(msg))
-    assert data["v"] == 3 and data["k"] == kind and data["seq"] == msg.seq
+    assert data["v"] == 2 and data["k"] == kind and data["seq"] == msg.seq
     for name in msg._fields:
         value = getattr(msg, name)
         assert np.array_equal(data[name], value), name

@@ -51,7 +51,6 @@ def student(seq: int = 0, t: float = NOW - 0.01, **changes) -> StudentState:
         omega=2.4,
         e_in=0.0,
         e_out=1.5,
-        hold=0.25,
     )
     return StudentState(**{**values, **changes})
 
@@ -114,7 +113,6 @@ def test_wire_keys_are_the_field_names_plus_version_and_kind():
         "omega",
         "e_in",
         "e_out",
-        "hold",
     }
 
 
@@ -169,7 +167,6 @@ CONTENT_CASES = [
     ("force", packed(f_ext=[0.0, 0.0, -1000.5]), "out_of_range", "f_ext[2]"),
     ("eta above 1", packed(eta=1.01), "out_of_range", "eta"),
     ("eta below 0", packed(eta=-0.01), "out_of_range", "eta"),
-    ("hold above 1", packed(hold=1.5), "out_of_range", "hold"),
     ("omega negative", packed(omega=-0.1), "out_of_range", "omega"),
     ("omega too high", packed(omega=101.0), "out_of_range", "omega"),
     ("negative energy", packed(e_in=-1e-9), "out_of_range", "e_in"),

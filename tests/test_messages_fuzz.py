@@ -46,7 +46,6 @@ def assert_valid(msg, limits: MessageLimits = LIMITS) -> None:
     assert 0 <= msg.e_in <= limits.max_energy_j and 0 <= msg.e_out <= limits.max_energy_j
     if isinstance(msg, StudentState):
         assert 0.0 <= msg.eta <= 1.0 and 0.0 <= msg.omega <= limits.max_omega_rad_s
-        assert 0.0 <= msg.hold <= 1.0
 
 
 @PROPS
@@ -105,7 +104,6 @@ keys = st.sampled_from(
         "e_in",
         "e_out",
         "e_in_f",
-        "hold",
     ]
 ) | st.text(max_size=5)
 
@@ -179,7 +177,6 @@ students = st.builds(
     omega=nonneg(100.0),
     e_in=nonneg(1e9),
     e_out=nonneg(1e9),
-    hold=nonneg(1.0),
 )
 
 

@@ -56,17 +56,14 @@ def test_without_tdpa_a_100ms_channel_generates_energy_and_the_safety_layer_stop
     results, trace = teleop_run(paper, 100.0, tdpa=False)
     pas = results["passivity"]
     assert results["tdpa"] is False
-    # the channel put out energy it never took in: 2.42 J measured, 120 times what one trace
-    # sample of the flows is worth
-    assert pas["min_channel_energy_j"] < -1.2
+    assert pas["min_channel_energy_j"] < -2.5  # the channel put out energy it never took in
     assert pas["dissipated_j"] == 0.0
     # the loop runs away until a limit of the student's arm is crossed; held there, the robot
-    # rests, its contact force far from the 200 N it reached before the safety layer, and the
-    # held student leads the teacher's handle back towards it
+    # rests, its contact force far from the 200 N it reached before the safety layer (the
+    # operator's hand on the teacher's runaway handle still pulls up to 200 N: the teacher's
+    # side is not bounded yet)
     student = results["safety"]["student"]
     assert sum(v["count"] for k, v in student.items() if k != "torque") >= 1
-    teacher = results["safety"]["teacher"]  # 2 crossings; 5 with the handle left to run away
-    assert sum(v["count"] for k, v in teacher.items() if isinstance(v, dict) and k != "torque") <= 3
     bounds = results_bounds(results)
     # measured: 54.5 N, 0.10 m (the force reflex fires below the sponge's 60 N bottoming force)
     assert bounds["max_force_n"] < 1.5 * 54.5 and bounds["max_deviation_m"] < 0.3, bounds
