@@ -35,9 +35,10 @@ class PostureConfig:
     d_brake_nm_s_rad: float = 20.0
     # a stalled arm's brakes hold each joint where they engaged, as a Panda's do: a critically
     # damped hold of this natural frequency on each joint's own inertia (its stiffness
-    # M_jj ω², 1-2·10⁴ N m/rad on the shoulder joints) stops an arm moving at 0.25 m/s within
-    # 3 mm, and gives a pressed tool's reaction (about 10 N m there at 20 N) under 1 mm: the
-    # tool neither rises off its contact nor sinks into it; 0.1 of the step's stability limit
+    # M_jj ω², 1-2·10⁴ N m/rad on the shoulder joints) stops an arm moving at 0.26 m/s within
+    # 1.3 mm, and gives a pressed tool's reaction (about 10 N m there at 20 N) under 1 mm: the
+    # tool neither rises off its contact nor sinks into it; 150 rad/s already rings (the
+    # joints' coupling, which the diagonal M_jj leaves out)
     brake_omega_rad_s: float = 100.0
 
     def __post_init__(self) -> None:
