@@ -323,9 +323,14 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
         print(f"{role}: recorded {rate:.0f} Hz, the {peer} received {peer_rate:.0f} Hz")
         assert 0.95 * peer_rate <= rate <= 1010.0
     # received after the sender's stamp (its tick's deadline), a few ms later on loopback (more
-    # when a loaded machine runs the sender's tick late)
+    # when a loaded machine runs the sender's tick late). The stamp is the deadline on the
+    # monotonic clock carried to wall-clock time by an origin read once at the start, the
+    # receive time the recorder's wall clock: the two part by the origin's reading (µs) and by
+    # the system clock's slew since (NTP: up to 0.5 ms/s), so a frame relayed within
+    # microseconds can read a few µs early (−6.5 µs seen); a stamp in the future by more than
+    # a millisecond would be a wrong clock
     lags_ms = np.array([(m.log_time_ns - m.publish_time_ns) * 1e-6 for m in teacher])
-    assert lags_ms.min() >= 0.0 and np.median(lags_ms) < 50.0
+    assert lags_ms.min() >= -1.0 and np.median(lags_ms) < 50.0
     results = replay(rec_path, tmp_path / "replay", scn, StudentConfig())
     assert results["network"]["received"] == len(teacher)
     # the replayed student learns the frequency (from its initial 2.0 rad/s), as the live student
