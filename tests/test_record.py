@@ -324,11 +324,10 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
         assert 0.95 * peer_rate <= rate <= 1010.0
     # received after the sender's stamp (its tick's deadline), a few ms later on loopback (more
     # when a loaded machine runs the sender's tick late). The stamp is the deadline on the
-    # monotonic clock carried to wall-clock time by an origin read once at the start, the
-    # receive time the recorder's wall clock: the two part by the origin's reading (µs) and by
-    # the system clock's slew since (NTP: up to 0.5 ms/s), so a frame relayed within
-    # microseconds can read a few µs early (−6.5 µs seen); a stamp in the future by more than
-    # a millisecond would be a wrong clock
+    # monotonic clock carried to wall-clock time by an origin read once, just after the loop
+    # starts; the receive time is the recorder's wall clock. The origin's reading (µs late) and
+    # the system clock's slew since (ppm) let a frame relayed within microseconds read a few µs
+    # early; a stamp more than a millisecond in the future would be a wrong clock
     lags_ms = np.array([(m.log_time_ns - m.publish_time_ns) * 1e-6 for m in teacher])
     assert lags_ms.min() >= -1.0 and np.median(lags_ms) < 50.0
     results = replay(rec_path, tmp_path / "replay", scn, StudentConfig())
