@@ -52,6 +52,7 @@ SECTIONS = ("physics", "dynamics", "control", "messaging", "logging")
 PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
 AUTONOMY_HOLD_S = 0.2  # η may not rise for this long after a stall (its errors are the stall's)
+LEARN_HOLD_S = 0.2  # learning waits this long after the demonstration was disturbed
 ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned and is saved
 # η must fall below this (the human has taken the lead back: a new demonstration) before the
 # next save; a dip that bounces back to 1 (seen at 0.5-0.7 when the operator's first push of a
@@ -120,6 +121,7 @@ class StudentStation(StationClock):
         self._moment: np.ndarray | None = None  # feed-forward moment of the reference
         self._coasted = 0  # ticks coasted through since the last tick
         self._stalled_at = float("-inf")  # clock time of the last stall coasted through
+        self._disturbed_at = float("-inf")  # clock time the demonstration was last disturbed
         self.shaper = InertiaShaper(cfg.shaping, self.dt, self.robot.xd)
         self._shaping = np.zeros(3)
         self.on_autonomous = on_autonomous
@@ -197,10 +199,7 @@ class StudentStation(StationClock):
 
     def _step_reference(self, x: np.ndarray, xd: np.ndarray, span: float) -> Reference:
         """The reference for this tick (learning from a demonstration), a hold if not finite."""
-        # nothing is demonstrated while the teacher is away or the arm is held by its safety
-        # layer: learning is frozen (η = 1 for it); the reference spans the ticks coasted
-        # through too, so the learner keeps real time
-        demonstrating = self.link.present and self.safety.weight == 0.0
+        demonstrating = self._demonstrating()
         ref = self.reference.step(x, xd, self.f_ext, self.eta if demonstrating else 1.0, span)
         if not finite(ref.x_ref, ref.xd_ref, ref.xdd_ref, ref.f_ref, ref.omega):
             # never let it reach the controller
@@ -208,6 +207,17 @@ class StudentStation(StationClock):
             ref = self._hold_reference()
         self._ref = ref
         return ref
+
+    def _demonstrating(self) -> bool:
+        """Whether the arm's motion is the teacher's demonstration, to learn from. Not while the
+        teacher is away, while the coupling ramps in (the arm is partly held), while the safety
+        layer holds the arm, nor for ``LEARN_HOLD_S`` after any of these or a stall (the braked
+        arms catch up with the hand meanwhile). Learning is frozen then (η = 1 for it); the
+        learner's phase runs on, as the hand's does."""
+        link, now = self.link, self.clock()
+        if not (link.present and link.coupling() >= 1.0 and self.safety.weight == 0.0):
+            self._disturbed_at = now
+        return now - max(self._disturbed_at, self._stalled_at) > LEARN_HOLD_S
 
     def _control_force(
         self, teacher: TeacherState, ref: Reference, w: float, x: np.ndarray, xd: np.ndarray

@@ -1,17 +1,19 @@
 """Shared fixtures: the Panda models are built once per test session (setup, not under test),
 the two in-process runs of the whole paper scenario, side by side, and the whole paper scenario
-over Zenoh, in the background.
+over Zenoh, first and alone.
 
 The Zenoh run (``teleteach demo``, 225 s of real time) starts as soon as the tests are collected,
-and the in-process tests run beside it at a lower CPU priority (the two stations use about 40%
-of two cores; the rest would idle for four minutes). Every other real-time test (marked
-``integration``) runs after it, alone on the machine, and the in-process tests come first.
+and every other test waits for it to end: the demo is checked on a machine that runs nothing
+else, as a user runs it. Tests beside it would fill both cores, and on a virtual machine whose
+CPU quota is below two whole cores the host then stops every process of the machine for up to
+100 ms at a time (real-time priority and niceness inside the machine cannot prevent it; see
+docs/decisions.md, "The demo runs alone in the suite"). The in-process tests come next, the other
+real-time tests (marked ``integration``) last.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import shutil
 import subprocess
 import sys
@@ -68,7 +70,6 @@ def rng() -> np.random.Generator:
 
 BACKGROUND_DEMO = "tests/test_paper_zenoh.py::test_teleteach_demo_learns_all_five_skills_over_zenoh"
 _DEMO = pytest.StashKey[dict]()
-_NICE = 10  # the in-process tests' niceness while the background demo runs
 
 
 def _real_time(item: pytest.Item) -> bool:
@@ -94,7 +95,6 @@ def pytest_collection_finish(session):
         "out": out,
         "files": (stdout, stderr),
     }
-    os.nice(_NICE)  # from here on, this process and its children yield to the demo's
 
 
 def pytest_sessionfinish(session):
@@ -133,7 +133,7 @@ def background_demo(request) -> dict:
 
 
 @pytest.fixture(autouse=True)
-def _real_time_tests_run_alone(request):
-    """A real-time test starts only once the background demo has ended."""
-    if _real_time(request.node) and request.node.nodeid != BACKGROUND_DEMO:
+def _demo_runs_alone(request):
+    """Every test starts only once the background demo has ended."""
+    if request.node.nodeid != BACKGROUND_DEMO:
         _wait_for_demo(request.config)

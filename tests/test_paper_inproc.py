@@ -27,11 +27,11 @@ P1_CYCLES = {"S1": 6, "S2": 6, "S3": 3, "S4": 6, "S5": 6}  # P1 §4.2, Fig. 4
 # cycles to learn, |Ω/ω − 1| (%), hands-off motion (mm) and force (N) RMSE. Each is held to 1.5×
 # its value (Ω: 1.5× or 0.2 points, whichever is larger), so that a 2× regression fails.
 MEASURED = {
-    "S1": (4.83, 0.215, 3.67, 0.951),
-    "S2": (4.98, 0.192, 1.36, 0.908),
-    "S3": (5.82, 0.048, 4.78, 0.558),
-    "S4": (3.63, 0.031, 2.35, 0.629),
-    "S5": (4.12, 0.467, 3.52, 0.505),
+    "S1": (4.96, 0.128, 3.21, 0.976),
+    "S2": (4.71, 0.017, 1.03, 0.895),
+    "S3": (7.11, 0.028, 3.99, 0.477),
+    "S4": (3.60, 0.009, 2.42, 0.666),
+    "S5": (4.11, 0.425, 3.56, 0.495),
 }
 
 
@@ -82,8 +82,8 @@ def test_no_figure_of_the_deterministic_run_regresses(paper_run):
         assert 100 * abs(s["omega_learned"] / s["omega_true"] - 1) <= max(1.5 * omega_pct, 0.2), s
         assert 1e3 * s["motion_rmse_m"] <= 1.5 * motion_mm, s
         assert s["force_rmse_n"] <= 1.5 * force_n, s
-    assert 1e3 * results["teleop"]["xy_rmse_m"] <= 1.5 * 3.90  # teleoperation tracking
-    assert results["teleop"]["force_rmse_n"] <= 1.5 * 5.44
+    assert 1e3 * results["teleop"]["xy_rmse_m"] <= 1.5 * 4.16  # teleoperation tracking
+    assert results["teleop"]["force_rmse_n"] <= 1.5 * 5.48
     for role in ("teacher", "student"):  # no safety limit is ever crossed on the paper's skills
         assert not any(v["count"] for k, v in results["safety"][role].items() if k != "releases")
 
