@@ -53,6 +53,9 @@ PHYSICS, DYNAMICS, CONTROL, MESSAGING, LOGGING = range(len(SECTIONS))
 TEACHER_IDLE = TeacherState(0, 0.0, np.zeros(3), np.zeros(3), np.zeros(3))
 AUTONOMY_HOLD_S = 0.2  # η may not rise for this long after a stall (its errors are the stall's)
 LEARN_HOLD_S = 0.2  # learning waits this long after the demonstration was disturbed
+# a gap this long between the stamps of two consecutive teacher states is a stall of the teacher
+# (its braked arm catches up with the hand afterwards), not a loss: 20 messages in a row
+TEACHER_STALL_S = 0.02
 ETA_AUTONOMOUS = 0.99  # η at which a skill counts as learned and is saved
 # η must fall below this (the human has taken the lead back: a new demonstration) before the
 # next save; a dip that bounces back to 1 (seen at 0.5-0.7 when the operator's first push of a
@@ -217,6 +220,8 @@ class StudentStation(StationClock):
         link, now = self.link, self.clock()
         if not (link.present and link.coupling() >= 1.0 and self.safety.weight == 0.0):
             self._disturbed_at = now
+        elif link.previous is not None and link.last.t - link.previous.t > TEACHER_STALL_S:
+            self._disturbed_at = now  # the teacher stalled: nothing stamped between the two
         return now - max(self._disturbed_at, self._stalled_at) > LEARN_HOLD_S
 
     def _control_force(

@@ -222,7 +222,7 @@ class Tap:
 
 
 def test_replay_of_an_inproc_run_learns_the_same_frequency(tmp_path):
-    scn = load_scenario(tiny_scenario(tmp_path, 3.0))
+    scn = load_scenario(tiny_scenario(tmp_path, 14.0))
     path = tmp_path / "inproc.mcap"
     writer = RecordingWriter(path, "inproc")
     bus = InprocBus()
@@ -247,8 +247,9 @@ def test_replay_of_an_inproc_run_learns_the_same_frequency(tmp_path):
     )
     omega_live, omega_replay = live[0]["omega_learned"], results["skills"][0]["omega_learned"]
     print(f"Ω in process {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
-    assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.05)  # it learnt from 2.0
-    assert omega_replay == pytest.approx(omega_live, rel=0.01)
+    # it learnt from 2.0 and took over (Ω 0.1% off, the replay 0.004% from the live run's)
+    assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.002)
+    assert omega_replay == pytest.approx(omega_live, rel=0.002)
     assert json.loads((tmp_path / "replay" / "results.json").read_text())["transport"] == "replay"
 
 
@@ -341,8 +342,9 @@ def test_a_recorder_beside_two_stations_then_replay(tmp_path):
     replay_trace = dict(np.load(tmp_path / "replay" / "student_trace.npz"))
     omega_live, omega_replay = (demo_omega(tr, t0, 10.0, 14.0) for tr in (live_trace, replay_trace))
     print(f"Ω over the demo's last 4 s: live {omega_live:.4f}, replay {omega_replay:.4f} rad/s")
-    assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.05)  # it learnt from 2.0
-    assert omega_replay == pytest.approx(omega_live, rel=0.01)
+    # it learnt from 2.0 and took over (Ω 0.1% off, the replay 0.004% from the live run's)
+    assert omega_replay == pytest.approx(scn.skills[0].omega, rel=0.002)
+    assert omega_replay == pytest.approx(omega_live, rel=0.002)
 
 
 def test_record_refuses_bad_options(tmp_path):
