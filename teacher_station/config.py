@@ -32,6 +32,11 @@ class TeacherConfig:
     # contact is rendered, and a student back from a stall finds the handle where its tool
     # is, not pressed centimetres into the table; across the table it follows the hand
     hold_normal: Gains = field(default_factory=lambda: Gains(1500.0, 80.0))
+    # the handle's floor along the normal, this far below the SR's tool (m): just past the
+    # deepest the handle goes below the tool in a demonstration on a LAN (9 mm in the paper's
+    # run, the contact's compliance under the press), so that it acts only where the rendered
+    # contact falls short of the hand's press; see teacher_station.controller.command
+    floor_m: float = 0.01
     safety: SafetyConfig = field(default_factory=SafetyConfig)  # the arm's reflexes
     release: ReleaseConfig = field(default_factory=ReleaseConfig)  # a released handle is braked
     operator: OperatorConfig = field(default_factory=OperatorConfig)
@@ -50,5 +55,7 @@ class TeacherConfig:
             raise ValueError(f"pull_prediction_s must be in [0, 1] s, got {self.pull_prediction_s}")
         if not 0.0 < self.start_z_m < 1.0:
             raise ValueError(f"start_z_m must be in (0, 1) m, got {self.start_z_m}")
+        if not 0.0 < self.floor_m <= 0.5:
+            raise ValueError(f"floor_m must be in (0, 0.5] m, got {self.floor_m}")
         if not 1.0 <= self.trace_hz <= 1000.0:
             raise ValueError(f"trace_hz must be in [1, 1000], got {self.trace_hz}")

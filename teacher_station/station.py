@@ -178,12 +178,12 @@ class TeacherStation(StationClock):
             delay = link.delay_s
             self.delay_damping = self.tdpa.delay_damping(None if delay is None else 2.0 * delay)
             command(
-                student.eta, w, x_s, student.xd, f_render,
-                self.delay_damper(f_render), x, xd, self.x_hold, self._gains, u_remote, u,
+                student.eta, w, x_s, student.xd, f_render, self.delay_damper(f_render),
+                self.cfg.floor_m, x, xd, self.x_hold, self._gains, u_remote, u,
             )  # fmt: skip
             return u
         u = np.empty(3)  # uncoupled (w = 0): the safe hold alone, through the same kernel
-        command(0.0, 0.0, x, ZERO3, ZERO3, 0.0, x, xd, self.x_hold, self._gains, u_remote, u)
+        command(0.0, 0.0, x, ZERO3, ZERO3, 0.0, 0.0, x, xd, self.x_hold, self._gains, u_remote, u)
         return u
 
     def _add_handle_dynamics(self, u: np.ndarray, xd: np.ndarray) -> np.ndarray:

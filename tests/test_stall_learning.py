@@ -101,3 +101,21 @@ def test_no_arm_is_held_through_the_stalls(stalled_run):
     for station in (pair.student, pair.teacher):
         held = {k: c for k, c in station.safety.summary().items() if k != "torque" and c["count"]}
         assert not held, (station.role, held)
+
+
+def test_the_handle_keeps_to_the_tool_through_frequent_stalls(paper):
+    # stalls of 80-150 ms every 0.5-1.5 s (about 10% of the time; many past the peer timeout):
+    # the student often ramps its coupling in, rendering less than the hand presses. The
+    # handle's floor keeps it within 2 cm of the tool's last known height (measured 20.5 mm;
+    # 18.7-29.8 on seeds 0-2) and no limit is crossed; without it the handle sank 9 cm under the
+    # hand's press (36-96 mm on seeds 0-2), out of the teacher's workspace, and the student,
+    # following it back in, pressed 56 N: a force-limit hold
+    pair = Pair(only_s1(paper), StudentConfig())
+    run_with_stalls(pair, 20.0, np.random.default_rng(3), (0.5, 1.5), (80, 150))
+    te = pair.teacher.trace.arrays()
+    coupled = te["present"] > 0
+    depth = te["x_s"][coupled, 2] - te["x"][coupled, 2]
+    assert depth.max() < 1.5 * 0.0205, depth.max()
+    for station in (pair.student, pair.teacher):
+        held = {k: c for k, c in station.safety.summary().items() if k != "torque" and c["count"]}
+        assert not held, (station.role, held)
