@@ -11,8 +11,8 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
 def test_teleteach_demo_learns_all_five_skills_over_zenoh(background_demo):
-    # ``teleteach demo`` as a user runs it, started in the background when the tests were
-    # collected (tests/conftest.py), beside the in-process tests running at a lower priority
+    # ``teleteach demo`` as a user runs it, started when the tests were collected, alone on the
+    # machine: every other test waits for it (tests/conftest.py)
     out, stdout = background_demo["out"], background_demo["stdout"]
     assert background_demo["returncode"] == 0, background_demo["stderr"][-2000:] + stdout[-2000:]
     results = json.loads((out / "results.json").read_text())
