@@ -5,7 +5,7 @@ over Zenoh, first and alone.
 The Zenoh run (``teleteach demo``, 225 s of real time) starts as soon as the tests are collected,
 and every other test waits for it to end: the demo is checked on a machine that runs nothing
 else, as a user runs it. Tests beside it would fill both cores, and on a virtual machine whose
-CPU quota is below two whole cores the host then stops every process of the machine for up to
+CPU quota is below two whole cores the host then stops the machine's processes for up to
 100 ms at a time (real-time priority and niceness inside the machine cannot prevent it; see
 docs/decisions.md, "The demo runs alone in the suite"). The in-process tests come next, the other
 real-time tests (marked ``integration``) last.
