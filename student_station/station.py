@@ -165,8 +165,8 @@ class StudentStation(StationClock):
         teacher = link.last if link.present else TEACHER_IDLE
         x, xd = robot.x, robot.xd
         span = self._step_shaping(xd)
-        ref = self._step_reference(x, xd, span)
         w = link.coupling()
+        ref = self._step_reference(x, xd, span, w)
         u = self._control_force(teacher, ref, w, x, xd)
         self._command_safely(u, x, xd)
         timer.lap(CONTROL)
@@ -200,9 +200,10 @@ class StudentStation(StationClock):
         self._shaping = self.shaper.step(self.robot.dyn, xd, span)
         return span
 
-    def _step_reference(self, x: np.ndarray, xd: np.ndarray, span: float) -> Reference:
-        """The reference for this tick (learning from a demonstration), a hold if not finite."""
-        demonstrating = self._demonstrating()
+    def _step_reference(self, x: np.ndarray, xd: np.ndarray, span: float, w: float) -> Reference:
+        """The reference for this tick (learning from a demonstration), a hold if not finite;
+        ``w``: the coupling's weight this tick."""
+        demonstrating = self._demonstrating(w)
         ref = self.reference.step(x, xd, self.f_ext, self.eta if demonstrating else 1.0, span)
         if not finite(ref.x_ref, ref.xd_ref, ref.xdd_ref, ref.f_ref, ref.omega):
             # never let it reach the controller
@@ -211,14 +212,14 @@ class StudentStation(StationClock):
         self._ref = ref
         return ref
 
-    def _demonstrating(self) -> bool:
+    def _demonstrating(self, w: float) -> bool:
         """Whether the arm's motion is the teacher's demonstration, to learn from. Not while the
-        teacher is away, while the coupling ramps in (the arm is partly held), while the safety
-        layer holds the arm, nor for ``LEARN_HOLD_S`` after any of these or a stall (the braked
-        arms catch up with the hand meanwhile). Learning is frozen then (η = 1 for it); the
-        learner's phase runs on, as the hand's does."""
+        teacher is away, while the coupling ramps in (``w`` < 1: the arm is partly held), while
+        the safety layer holds the arm, nor for ``LEARN_HOLD_S`` after any of these or a stall
+        (the braked arms catch up with the hand meanwhile). Learning is frozen then (η = 1 for
+        it); the learner's phase runs on, as the hand's does."""
         link, now = self.link, self.clock()
-        if not (link.present and link.coupling() >= 1.0 and self.safety.weight == 0.0):
+        if not (link.present and w >= 1.0 and self.safety.weight == 0.0):
             self._disturbed_at = now
         elif link.previous is not None and link.last.t - link.previous.t > TEACHER_STALL_S:
             self._disturbed_at = now  # the teacher stalled: nothing stamped between the two
