@@ -149,3 +149,9 @@ def part_path(path: Path, role: str) -> Path:
     """The file one station process writes in ``save`` mode: ``run.rrd`` → ``run.teacher.rrd``."""
     path = Path(path)
     return path.with_name(f"{path.stem}.{role}{path.suffix}")
+
+
+def delay_ms(delay_s: float | None) -> float:
+    """A one-way delay as the dashboard plots it: in ms, to the µs (NaN: none yet). A constant
+    delay's float noise (1e-14 ms) would otherwise set the plot's axis at 0.99999999."""
+    return float("nan") if delay_s is None else round(1e3 * delay_s, 3)

@@ -21,9 +21,11 @@ import rerun as rr
 from common.dashboard import SIM_TIME, WALL_TIME
 
 _FSL3 = pa.list_(pa.field("item", pa.float32(), nullable=False), 3)  # one Vec3D / Position3D
+_FSL9 = pa.list_(pa.field("item", pa.float32(), nullable=False), 9)  # one Mat3x3, column-major
 _VEC3_CELL = pa.list_(_FSL3)  # a row of Position3D / Vector3D
 _STRIP = pa.list_(pa.field("item", _FSL3, nullable=False))  # one LineStrip3D
 _STRIPS_CELL = pa.list_(_STRIP)  # a row of LineStrip3D
+_MAT3_CELL = pa.list_(_FSL9)  # a row of TransformMat3x3
 _KIND_DATA = {rr.RERUN_KIND: b"data"}
 _INDEX_FIELDS = (
     pa.field(
@@ -46,6 +48,8 @@ _EXPECTED = {
     "Points3D:positions": ("Points3D", "Position3D", _VEC3_CELL),
     "Arrows3D:origins": ("Arrows3D", "Position3D", _VEC3_CELL),
     "Arrows3D:vectors": ("Arrows3D", "Vector3D", _VEC3_CELL),
+    "Transform3D:translation": ("Transform3D", "Translation3D", _VEC3_CELL),
+    "Transform3D:mat3x3": ("Transform3D", "TransformMat3x3", _MAT3_CELL),
 }
 
 
@@ -59,6 +63,7 @@ def fast_path_available() -> bool:
             rr.LineStrips3D.columns(strips=z),
             rr.Points3D.columns(positions=z[0]),
             rr.Arrows3D.columns(origins=z[0], vectors=z[0]),
+            rr.Transform3D.columns(translation=z[0], mat3x3=np.zeros((2, 3, 3))),
         )
         got = {}
         for cols in probes:
@@ -187,4 +192,56 @@ def send_strips(stream, schemas: dict, entity: str, t_sim, t_wall, strips: np.nd
         *_time_arrays(t_sim, t_wall),
         pa.ListArray.from_arrays(_uniform_offsets(rows, 1), strip, type=_STRIPS_CELL),
     ]
+    rr.send_record_batch(pa.RecordBatch.from_arrays(arrays, schema=schema), recording=stream)
+
+
+def send_transforms(
+    stream,
+    schemas: dict,
+    entities: Sequence[str],
+    t_sim,
+    t_wall,
+    t: np.ndarray,
+    rot: np.ndarray,
+    hand: tuple | None = None,
+) -> None:
+    """Send one transform per row and entity, translations ``t`` (rows, m, 3) and rotations
+    ``rot`` (rows, m, 3, 3), for the ``m`` ``entities`` (Transform3D), and with ``hand`` =
+    (points entity, strips entity, hands (k, 3), handles (k, 3), lengths (rows,) of 0 or 1)
+    a point at each hand and a strip from it to its handle, as one record batch; ``schemas``
+    caches the schema."""
+    rows = len(t)
+    key = ("transforms", tuple(entities), hand is not None)
+    schema = schemas.get(key)
+    if schema is None:
+        fields = []
+        for e in entities:
+            fields += [
+                _field(e, "Transform3D:translation", _VEC3_CELL),
+                _field(e, "Transform3D:mat3x3", _MAT3_CELL),
+            ]
+        if hand is not None:
+            fields += [
+                _field(hand[0], "Points3D:positions", _VEC3_CELL),
+                _field(hand[1], "LineStrips3D:strips", _STRIPS_CELL),
+            ]
+        schema = schemas[key] = pa.schema([*_INDEX_FIELDS, *fields])
+    one = _uniform_offsets(rows, 1)
+    mats = np.ascontiguousarray(np.swapaxes(rot, -1, -2), dtype=np.float32)  # column-major
+    arrays = _time_arrays(t_sim, t_wall)
+    for j in range(len(entities)):
+        mat = pa.Array.from_buffers(_FSL9, rows, [None], children=[_buf(_F32, mats[:, j].ravel())])
+        arrays += [
+            pa.ListArray.from_arrays(one, _vec3(t[:, j]), type=_VEC3_CELL),
+            pa.ListArray.from_arrays(one, mat, type=_MAT3_CELL),
+        ]
+    if hand is not None:
+        _, _, hands, handles, lengths = hand
+        offs = _offsets(lengths)
+        ends = _vec3(np.stack((hands, handles), axis=1))
+        strips = pa.ListArray.from_arrays(_uniform_offsets(len(hands), 2), ends, type=_STRIP)
+        arrays += [
+            pa.ListArray.from_arrays(offs, _vec3(hands), type=_VEC3_CELL),
+            pa.ListArray.from_arrays(offs, strips, type=_STRIPS_CELL),
+        ]
     rr.send_record_batch(pa.RecordBatch.from_arrays(arrays, schema=schema), recording=stream)

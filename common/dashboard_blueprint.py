@@ -64,8 +64,8 @@ def _world_view(
     student_extra: tuple[str, ...] = (),
     name: str = "World: student (front) and teacher (y + 1 m)",
     eye: tuple[tuple[float, float, float], tuple[float, float, float]] = (
-        (2.2, -0.9, 1.3),
-        (0.3, 0.5, 0.3),
+        (1.6, -0.55, 0.95),
+        (0.35, 0.5, 0.3),
     ),
 ) -> rrb.Spatial3DView:
     """Both arms, their force arrows and the world (the table) in one 3-D view, with the
@@ -74,9 +74,12 @@ def _world_view(
         origin="/",
         contents=[
             "/world/**",
+            "/student/robot/**",
             "/student/arm",
             *student_extra,
             "/student/contact_force",
+            "/teacher/robot/**",
+            "/teacher/operator/**",
             "/teacher/arm",
             "/teacher/contact_force",
         ],
@@ -192,8 +195,9 @@ def log_static(
         color = ROLE_COLOR[role]
         stream.log(
             f"{root}/arm",
-            rr.LineStrips3D.from_fields(colors=[color], radii=0.02),
-            rr.Points3D.from_fields(colors=[(40, 40, 40)], radii=0.03),
+            # thin: inside the meshes (common.dashboard_meshes), it shows where they are not
+            rr.LineStrips3D.from_fields(colors=[color], radii=0.006),
+            rr.Points3D.from_fields(colors=[(40, 40, 40)], radii=0.01),
             static=True,
         )
         stream.log(

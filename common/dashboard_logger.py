@@ -24,6 +24,8 @@ import rerun as rr
 from common.dashboard import DEFAULT_SCALARS, ROLES, SIM_TIME, WALL_TIME, DashboardConfig
 from common.dashboard_arrow import fast_path_available, send_scalars, send_spatial
 from common.dashboard_blueprint import FORCE_ARROW_M_PER_N, WORLD_OFFSET_M, log_static
+from common.dashboard_meshes import ARM_DOF, ArmMeshes, send_poses
+from common.dashboard_meshes import log_static as log_mesh_static
 from common.errors import ConfigError
 
 _log = logging.getLogger("teleteach.dashboard")
@@ -94,6 +96,7 @@ class StationLogger:
         force_scale_m_per_n: float = FORCE_ARROW_M_PER_N,
         entities_per_send: int = 8,
         fast: bool | None = None,
+        tool: bool = True,
     ) -> None:
         if role not in ROLES:
             raise ConfigError(f"StationLogger role must be one of {ROLES}, got {role!r}")
@@ -118,6 +121,8 @@ class StationLogger:
             world_offset if world_offset is not None else WORLD_OFFSET_M[role], dtype=float
         )
         self._force_scale = force_scale_m_per_n
+        self._tool = tool  # draw the tool's pad with the meshes (not for the rolling pin)
+        self._meshes: ArmMeshes | None = None
         self._group = entities_per_send
         self._fast = fast_path_available() if fast is None else fast and fast_path_available()
         self._schemas: dict[tuple, pa.Schema] = {}
@@ -147,6 +152,9 @@ class StationLogger:
         self._a_has = np.zeros(self._cap_a, dtype=bool)
         self._a_sim = np.zeros(self._cap_a)
         self._a_wall = np.zeros(self._cap_a)
+        self._a_q: np.ndarray | None = None  # (cap, 7) joint angles, at the first arm(q=…)
+        self._a_hand = np.zeros((0, 3))
+        self._hand_used = False
         self._n_a = 0
         self._arrow_used = False
 
@@ -200,14 +208,20 @@ class StationLogger:
         link_positions: np.ndarray,
         contact_point: np.ndarray | None = None,
         contact_force: np.ndarray | None = None,
+        q: np.ndarray | None = None,
+        hand: np.ndarray | None = None,
     ) -> None:
         """Buffer one arm pose: ``link_positions`` (n, 3), the link-frame origins base → tool in
         the station's base frame (e.g. Pinocchio ``data.oMf[fid].translation``), drawn as a
         skeleton. ``contact_force`` (3,) [N] is drawn as an arrow from ``contact_point``
         (default: the last link position), scaled by ``force_scale_m_per_n``; rows without
-        it show no arrow."""
+        it show no arrow. With the joint angles ``q`` (7,) [rad] the arm is also drawn with its
+        meshes and its tool's pad at the last link position (:mod:`common.dashboard_meshes`),
+        and with ``hand`` (3,) [m] the operator's hand holding it."""
         if self.stream is None:
             return
+        if q is not None:
+            self._buffer_meshes(q, hand)
         pos = np.asarray(link_positions, dtype=float)
         if self._a_pos is None:
             if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 2:
@@ -233,6 +247,25 @@ class StationLogger:
         if self._n_a == self._cap_a:
             self._seal_arm()
         self.pump()
+
+    def _buffer_meshes(self, q: np.ndarray, hand: np.ndarray | None) -> None:
+        """This pose's joint angles and hand (NaN: not holding), for the mesh unit of the
+        batch; the meshes are logged (static) at the first pose that has them."""
+        if self._a_q is None:
+            if self._failed or not self._fast:  # the meshes go by the Arrow path only
+                return
+            try:
+                self._meshes = ArmMeshes()
+                log_mesh_static(self.stream, self.root, self._meshes, self.role, self._tool)
+            except Exception as e:  # no meshes: the skeleton still draws the arm
+                self._report_failure("robot", e)
+                return
+            self._a_q = np.zeros((self._cap_a, ARM_DOF))
+            self._a_hand = np.full((self._cap_a, 3), np.nan)
+        i = self._n_a
+        self._a_q[i] = q
+        self._a_hand[i] = np.nan if hand is None else hand
+        self._hand_used |= hand is not None
 
     def dmp_cycle(self, t_sim: float, xy: np.ndarray, t_wall: float | None = None) -> None:
         """One learned cycle of the DMP in the x-y plane, ``xy`` (m, 2) [m], logged as one strip
@@ -323,6 +356,19 @@ class StationLogger:
                 arrow,
             )
         )
+        if self._a_q is not None:
+            hands = self._a_hand[:n].copy() if self._hand_used else None
+            tool = self._a_pos[:n, -1] - self._offset  # the tool point, in the base frame
+            self._pending.append(
+                (
+                    "meshes",
+                    self._a_sim[:n].copy(),
+                    self._a_wall[:n].copy(),
+                    self._a_q[:n].copy(),
+                    tool,
+                    hands,
+                )
+            )
         self._n_a = 0
 
     def _send(self, unit: tuple) -> None:
@@ -345,6 +391,13 @@ class StationLogger:
                     send_spatial(stream, self._schemas, self.root, t_sim, t_wall, pos, arrow)
                 else:
                     self._send_spatial_columns(stream, t_sim, t_wall, pos, arrow)
+            elif kind == "meshes":  # one send per link: its own unit
+                q, tool, hands = rest
+                times = (t_sim, t_wall)
+                send_poses(
+                    stream, self.root, self._meshes, times, q, self._offset, tool, hands,
+                    self._tool, self._schemas,
+                )  # fmt: skip
             elif kind == "dmp":  # about once a second: the plain API is fine
                 pts, color = rest
                 stream.send_columns(

@@ -183,7 +183,9 @@ class RollingLogger(StationLogger):
         if role not in ROLES:
             raise ConfigError(f"RollingLogger role must be one of {ROLES}, got {role!r}")
         paths = ROLLING_SCALARS[role]  # one record batch a role per batch: the worker sends it
-        super().__init__(stream, role, cfg, dt, paths, entities_per_send=len(paths))
+        # the student's tool is the pin (drawn by pin()), the teacher's the handle's pad
+        tool = role == "teacher"
+        super().__init__(stream, role, cfg, dt, paths, entities_per_send=len(paths), tool=tool)
         self._p_pts = np.zeros((self._cap_a, 2, 3))
         self._p_sim = np.zeros(self._cap_a)
         self._p_wall = np.zeros(self._cap_a)

@@ -10,9 +10,10 @@ its own recording stream, at a lower CPU priority than the stations.
 
 Frame: ``<IBBdd`` (body length, role index, kind, t_sim, t_wall) then float32 values: kind
 ``s`` scalars in ``scalar_paths`` order (NaN: not in this row), ``a`` the arm's points, its
-contact point and force (NaN: none), ``d`` a DMP cycle's x-y points, ``q`` the end; with the
-rolling profile (:mod:`common.dashboard_rolling`) also ``p`` the pin's two ends, ``h`` the
-dough's profile points and ``t`` a line of the phase's log (UTF-8).
+joint angles, the operator's hand, its contact point and force (NaN: none), ``d`` a DMP
+cycle's x-y points, ``q`` the end; with the rolling profile (:mod:`common.dashboard_rolling`)
+also ``p`` the pin's two ends, ``h`` the dough's profile points and ``t`` a line of the phase's
+log (UTF-8).
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ _MAX_FRAME = select.PIPE_BUF  # a frame this long is written whole or not at all
 MAX_DMP_POINTS = (_MAX_FRAME - _HEAD.size) // 8  # x-y float32 pairs in one frame
 MAX_PROFILE_POINTS = (_MAX_FRAME - _HEAD.size) // 12  # x-y-z float32 triples in one frame
 MAX_TEXT_BYTES = _MAX_FRAME - _HEAD.size
+ARM_DOF = 7  # the Panda's joint angles in an arm frame (common.dashboard_meshes.ARM_DOF)
+_ARM_EXTRA = ARM_DOF + 3 + 6  # after the skeleton: q, the hand, the contact point and force
 _NICE = 10  # the worker's niceness: the stations come first
 _POLL_S = 0.05  # how often the worker reads the pipe (a 1 MiB pipe holds about 40 s)
 
@@ -90,12 +93,25 @@ class RemoteLogger:
             row[:] = values
         self._write(b"s", t_sim, t_wall, row.tobytes())
 
-    def arm(self, t_sim, t_wall, link_positions, contact_point=None, contact_force=None) -> None:
+    def arm(
+        self,
+        t_sim,
+        t_wall,
+        link_positions,
+        contact_point=None,
+        contact_force=None,
+        q=None,
+        hand=None,
+    ) -> None:
         pts = np.asarray(link_positions, dtype=np.float32).reshape(-1)
-        extra = np.full(6, np.nan, dtype=np.float32)
+        extra = np.full(_ARM_EXTRA, np.nan, dtype=np.float32)  # q, hand, contact point, force
+        if q is not None:
+            extra[:ARM_DOF] = q
+        if hand is not None:
+            extra[ARM_DOF : ARM_DOF + 3] = hand
         if contact_force is not None:
             origin = link_positions[-1] if contact_point is None else contact_point
-            extra[:3], extra[3:] = origin, contact_force
+            extra[-6:-3], extra[-3:] = origin, contact_force
         self._write(b"a", t_sim, t_wall, pts.tobytes() + extra.tobytes())
 
     def dmp_cycle(self, t_sim: float, xy: np.ndarray, t_wall: float | None = None) -> None:
@@ -272,16 +288,24 @@ def _dispatch(buf: bytes, loggers: dict) -> tuple[bytes, bool]:
         if kind == ord("s"):
             lg.scalars(t_sim, t_wall, body.astype(np.float64))
         elif kind == ord("a"):
-            pts, extra = body[:-6].reshape(-1, 3), body[-6:]
-            if math.isnan(extra[3]):
-                lg.arm(t_sim, t_wall, pts)
-            else:
-                lg.arm(t_sim, t_wall, pts, extra[:3], extra[3:])
+            _dispatch_arm(lg, t_sim, t_wall, body)
         elif kind == ord("d"):
             lg.dmp_cycle(t_sim, body.reshape(-1, 2).astype(np.float64), t_wall)
         elif kind in _ROLLING_KINDS and hasattr(lg, "pin"):
             _dispatch_rolling(lg, kind, t_sim, t_wall, body, raw)
     return buf[at:], False
+
+
+def _dispatch_arm(lg, t_sim: float, t_wall: float, body: np.ndarray) -> None:
+    """An arm frame: the skeleton's points, then the joint angles, the hand, the contact point
+    and force (NaN: not given)."""
+    pts, extra = body[:-_ARM_EXTRA].reshape(-1, 3), body[-_ARM_EXTRA:].astype(np.float64)
+    q = None if math.isnan(extra[0]) else extra[:ARM_DOF]
+    hand = None if math.isnan(extra[ARM_DOF]) else extra[ARM_DOF : ARM_DOF + 3]
+    if math.isnan(extra[-3]):
+        lg.arm(t_sim, t_wall, pts, q=q, hand=hand)
+    else:
+        lg.arm(t_sim, t_wall, pts, extra[-6:-3], extra[-3:], q=q, hand=hand)
 
 
 _ROLLING_KINDS = (ord("p"), ord("h"), ord("t"))

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from common.dashboard import delay_ms
 from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.passivity import StudentPassivity
@@ -267,7 +268,7 @@ class StudentStation(StationClock):
             delay = self.link.delay_s
             # in the order of common.dashboard.STUDENT_SCALARS
             row = [*x.tolist(), *ref.x_ref.tolist(), float(self.f_ext[2]), float(ref.f_ref[2])]
-            row += [ref.omega, *om, self.eta, nan if delay is None else 1e3 * delay]
+            row += [ref.omega, *om, self.eta, delay_ms(delay)]
             row += [float(self.link.gaps), self.tdpa.port.observed_j]
             log.scalars(t, None, row)
             if ref.omega > 0.0:  # the learned DMP's x-y, one strip per cycle (P1 Fig. 4 f-j)
@@ -279,7 +280,7 @@ class StudentStation(StationClock):
                     self._cycle_phase -= 2.0 * np.pi
             self._cycle_t = t
         if log.due_spatial(k):
-            log.arm(t, None, self.robot.dyn.skeleton(), x, self.f_ext)
+            log.arm(t, None, self.robot.dyn.skeleton(), x, self.f_ext, q=self.robot.q)
 
     def _coupled_force(self, teacher: TeacherState, ref: Reference, w: float) -> np.ndarray:
         """u_s of P1 (4)-(8) while the teacher is there; blended from the safe hold while the

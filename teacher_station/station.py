@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from common.dashboard import delay_ms
 from common.loop import SectionTimer
 from common.messages import StudentState, TeacherState
 from common.passivity import TeacherPassivity
@@ -134,7 +135,7 @@ class TeacherStation(StationClock):
         if self.trace.due():
             self._record_trace(student, op, u_remote, x)
         if self.dashboard is not None:
-            self._log_dashboard(self.dashboard, x, op.f_h, u_remote)
+            self._log_dashboard(self.dashboard, x, op, u_remote)
         timer.lap(LOGGING)
         robot.apply_tool_force(op.f_h)  # the operator's hand is part of the simulated world
         robot.step()
@@ -239,18 +240,19 @@ class TeacherStation(StationClock):
         )
 
     def _log_dashboard(
-        self, log: StationLogger, x: np.ndarray, f_h: np.ndarray, f_remote: np.ndarray
+        self, log: StationLogger, x: np.ndarray, op: OperatorOutput, f_remote: np.ndarray
     ) -> None:
-        """The dashboard's signals at its rates."""
-        k, t = self.k, self.sim_time()
+        """The dashboard's signals at its rates; the arm with the operator's hand on it."""
+        k, t, f_h = self.k, self.sim_time(), op.f_h
         if log.due_scalar(k):
             delay = self.link.delay_s
             # in the order of common.dashboard.TEACHER_SCALARS
             row = [float(f_remote[2]), float(np.sqrt(f_h @ f_h))]
-            row += [np.nan if delay is None else 1e3 * delay, float(self.link.gaps)]
+            row += [delay_ms(delay), float(self.link.gaps)]
             log.scalars(t, None, [*row, self.tdpa.port.observed_j])
         if log.due_spatial(k):
-            log.arm(t, None, self.robot.dyn.skeleton(), x, f_remote)
+            hand = op.x_hand if op.hands_on else None
+            log.arm(t, None, self.robot.dyn.skeleton(), x, f_remote, q=self.robot.q, hand=hand)
 
     def delay_damper(self, f_render: np.ndarray) -> float:
         """The delay damping (N s/m) along the table's normal (z, the direction the delayed

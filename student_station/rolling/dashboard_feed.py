@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.dashboard import delay_ms
 from common.dashboard_logger import _due, _every
 from common.dashboard_rolling import PROFILE_HZ, pin_ends, thickness_profile
 from student_station.rolling.controller import Stage
@@ -48,7 +49,7 @@ class StudentDashboardFeed:
             self._phase_text(st, t)
         if log.due_spatial(k):
             robot = st.arm.robot
-            log.arm(t, None, robot.dyn.skeleton(), robot.x, st.arm.control.kf.f)
+            log.arm(t, None, robot.dyn.skeleton(), robot.x, st.arm.control.kf.f, q=robot.q)
             log.pin(t, None, pin_ends(robot.x, robot.dyn.R[:, 0], self.scenario.roller.length_m))
         if _due(k, self._r_profile) and st.arm.dough is not None:
             self._profile(st, t)
@@ -75,7 +76,7 @@ class StudentDashboardFeed:
         st_row += [float(run.gamma) if run is not None else 0.0]
         st_row += [run.h_now() if run is not None else 0.0, float(st.shared.delta_y[2])]
         st_row += [thickness, sinkage]
-        st_row += [float(ctl.stage), stroke, _NAN if delay is None else 1e3 * delay]
+        st_row += [float(ctl.stage), stroke, delay_ms(delay)]
         st_row += [float(st.link.gaps)]
         self.log.scalars(t, None, st_row)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.dashboard import delay_ms
 from common.loop import SectionTimer
 from common.robot import Robot
 from common.rolling_messages import RollingStudentState, RollingTeacherState
@@ -190,10 +191,10 @@ class RollingTeacherStation(StationClock):
         if log.due_scalar(k):
             delay = self.link.delay_s
             row = [float(self.f_m[1]), float(self.f_m[2]), float(self.f_h[2]), float(self.gamma)]
-            row += [float(self.u[2]), np.nan if delay is None else 1e3 * delay]
+            row += [float(self.u[2]), delay_ms(delay)]
             log.scalars(t, None, [*row, float(self.link.gaps)])
         if log.due_spatial(k):
-            log.arm(t, None, self.robot.dyn.skeleton(), self.robot.x, self.f_m)
+            log.arm(t, None, self.robot.dyn.skeleton(), self.robot.x, self.f_m, q=self.robot.q)
 
     def coast(self, n: int, braked: int = 0) -> None:
         """``n`` ticks missed under the last torque, then ``braked`` with the arm braked (and the
