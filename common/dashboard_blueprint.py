@@ -135,7 +135,7 @@ def blueprint(dmp_center_xy: tuple[float, float] = (0.55, 0.0)) -> rrb.Blueprint
         ["/student/force/fz", "/student/force/fz_ref", "/teacher/render/fz"],
     )
     omega = _series_view(
-        "Learned frequencies ω_x, ω_y, ω_z and Ω [rad/s]",
+        "Frequencies ω_x, ω_y, ω_z, Ω [rad/s]",
         [f"/student/frequency/{a}" for a in ("omega", "x", "y", "z")],
     )
     autonomy = _series_view(

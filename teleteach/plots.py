@@ -178,6 +178,11 @@ def _plot_panel(
                     clip_on=False,
                     zorder=4,
                 )
+    _style_panel(ax, panel, values, xs, xlabel)
+
+
+def _style_panel(ax: Axes, panel: _Panel, values: list[float], xs: list[float], xlabel: str):
+    """The panel's axes: limits for fractions, a symlog scale for energies of many decades."""
     if panel.key in ("learned", "diverged"):
         ax.set_ylim(-0.05, 1.1)
     if panel.key == "energy_j":

@@ -183,24 +183,32 @@ def measure_rtt(
                 raise TransportError(f"no echo token seen on {endpoint_listen} in {timeout_s} s")
             _first_echo(pub.put, replies, timeout_s)
             for i in range(warmup + n):
-                t0 = time.perf_counter_ns()
-                msg = encode(i) if encode is not None else payload
-                pub.put(msg)
-                try:
-                    while (reply := replies.recv()) != msg:
-                        pass
-                except TransportError:
-                    raise TransportError(f"no echo reply within {timeout_s} s") from None
-                if decode is not None:
-                    decode(reply)
-                dt_ns = time.perf_counter_ns() - t0
+                msg = payload if encode is None else None
+                dt_us = _ping_pong(pub.put, replies, i, msg, encode, decode, timeout_s)
                 last_progress[0] = time.monotonic()
                 if i >= warmup:
-                    samples_us[i - warmup] = dt_ns / 1e3
+                    samples_us[i - warmup] = dt_us
         finally:
             done.set()
             session.close()
     return samples_us
+
+
+def _ping_pong(put, replies: FifoReceiver, i: int, msg, encode, decode, timeout_s: float) -> float:
+    """One timed round trip (µs): encode (message ``i``, or send ``msg``), send, wait for the
+    echo of this very message, decode it."""
+    t0 = time.perf_counter_ns()
+    if msg is None:
+        msg = encode(i)
+    put(msg)
+    try:
+        while (reply := replies.recv()) != msg:
+            pass
+    except TransportError:
+        raise TransportError(f"no echo reply within {timeout_s} s") from None
+    if decode is not None:
+        decode(reply)
+    return (time.perf_counter_ns() - t0) / 1e3
 
 
 def _first_echo(put: Callable[[bytes], None], replies: FifoReceiver, timeout_s: float) -> None:
