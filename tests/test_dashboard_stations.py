@@ -126,4 +126,3 @@ def test_the_operators_hand_holds_the_teachers_handle(recording):
     for (hand, handle), tool in held:
         assert np.allclose(handle, tool, atol=1e-6)
         assert 0.0 < np.linalg.norm(np.subtract(hand, handle)) < 0.1
-
