@@ -24,6 +24,7 @@ batched logging of one station), :mod:`common.dashboard_arrow` (its Arrow encodi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -149,6 +150,19 @@ def part_path(path: Path, role: str) -> Path:
     """The file one station process writes in ``save`` mode: ``run.rrd`` → ``run.teacher.rrd``."""
     path = Path(path)
     return path.with_name(f"{path.stem}.{role}{path.suffix}")
+
+
+def samples_per_tick(dt: float, hz: float) -> float:
+    """A decimation's samples per tick r (≤ 1) at ``hz``: tick k is due when floor(k·r) steps."""
+    return min(1.0, dt * hz)
+
+
+def is_due(k: int, r: float) -> bool:
+    """Whether tick ``k`` (0, 1, …) carries a sample at ``r`` samples per tick (exact on
+    average: k·r samples by tick k)."""
+    if k <= 0 or r >= 1.0:
+        return True
+    return math.floor(k * r + 1e-9) != math.floor((k - 1) * r + 1e-9)
 
 
 def delay_ms(delay_s: float | None) -> float:

@@ -52,6 +52,22 @@ _SERIES = {
     "tdpa/observed_j": ("observed energy [J]", None),
 }
 ROLE_COLOR = {"student": BLUE, "teacher": GREEN}
+# The colours of the DMP x-y strips, one per learned cycle in turn.
+CYCLE_PALETTE = np.array(
+    [
+        (68, 1, 84),
+        (72, 40, 120),
+        (62, 74, 137),
+        (49, 104, 142),
+        (38, 130, 142),
+        (31, 158, 137),
+        (53, 183, 121),
+        (109, 205, 89),
+        (180, 222, 44),
+        (253, 231, 37),
+    ],
+    dtype=np.uint8,
+)
 
 
 def _series_view(name: str, paths: Sequence[str]) -> rrb.TimeSeriesView:

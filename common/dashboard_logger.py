@@ -21,41 +21,26 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
-from common.dashboard import DEFAULT_SCALARS, ROLES, SIM_TIME, WALL_TIME, DashboardConfig
+from common.dashboard import (
+    DEFAULT_SCALARS,
+    ROLES,
+    SIM_TIME,
+    WALL_TIME,
+    DashboardConfig,
+    is_due,
+    samples_per_tick,
+)
 from common.dashboard_arrow import fast_path_available, send_scalars, send_spatial
-from common.dashboard_blueprint import FORCE_ARROW_M_PER_N, WORLD_OFFSET_M, log_static
-from common.dashboard_meshes import ARM_DOF, ArmMeshes, send_poses
-from common.dashboard_meshes import log_static as log_mesh_static
+from common.dashboard_blueprint import (
+    CYCLE_PALETTE,
+    FORCE_ARROW_M_PER_N,
+    WORLD_OFFSET_M,
+    log_static,
+)
+from common.dashboard_meshes import MeshRows
 from common.errors import ConfigError
 
 _log = logging.getLogger("teleteach.dashboard")
-# The colours of the DMP x-y strips, one per learned cycle in turn.
-_CYCLE_PALETTE = np.array(
-    [
-        (68, 1, 84),
-        (72, 40, 120),
-        (62, 74, 137),
-        (49, 104, 142),
-        (38, 130, 142),
-        (31, 158, 137),
-        (53, 183, 121),
-        (109, 205, 89),
-        (180, 222, 44),
-        (253, 231, 37),
-    ],
-    dtype=np.uint8,
-)
-
-
-def _every(dt: float, hz: float) -> float:
-    """Samples per tick (≤ 1): tick k is due when floor(k·r) steps."""
-    return min(1.0, dt * hz)
-
-
-def _due(k: int, r: float) -> bool:
-    if k <= 0 or r >= 1.0:
-        return True
-    return math.floor(k * r + 1e-9) != math.floor((k - 1) * r + 1e-9)
 
 
 def _time_columns(t_sim: np.ndarray, t_wall: np.ndarray) -> list:
@@ -74,13 +59,10 @@ class StationLogger:
 
     Entities: ``/<role>/<name>`` (Scalars) for each name in ``scalar_paths``; ``/<role>/arm``
     (LineStrips3D through the link origins + Points3D at them, offset by ``world_offset``);
-    ``/<role>/contact_force`` (Arrows3D); ``/<role>/dmp_xy`` (LineStrips3D, z = 0, one row per
-    cycle); the student also logs ``/world/table`` (static Boxes3D).
-
-    Cost: rows go into preallocated arrays; every ``batch_s`` of samples a batch is sealed into
-    a few send units (up to ``entities_per_send`` scalar entities each, the arm with its force
-    arrow as one), and each logging call sends at most one unit (more only if a backlog
-    builds), so one call costs at most one send (a few hundred µs) and nothing in between.
+    ``/<role>/robot/…`` (the meshes, :mod:`common.dashboard_meshes`); ``/<role>/contact_force``
+    (Arrows3D); ``/<role>/dmp_xy`` (LineStrips3D, z = 0, a row per cycle); the student's
+    ``/world/table`` (static Boxes3D). Each logging call sends at most one sealed unit (more
+    only if a backlog builds): a few hundred µs, and nothing in between.
     """
 
     def __init__(
@@ -115,14 +97,13 @@ class StationLogger:
             raise ConfigError(f"StationLogger: duplicate scalar paths in {self.scalar_paths}")
         self._col = {name: i for i, name in enumerate(self.scalar_paths)}
         self._entity = [f"{self.root}/{name}" for name in self.scalar_paths]
-        self._r_scalar = _every(dt, cfg.scalar_hz)
-        self._r_spatial = _every(dt, cfg.spatial_hz)
+        self._r_scalar = samples_per_tick(dt, cfg.scalar_hz)
+        self._r_spatial = samples_per_tick(dt, cfg.spatial_hz)
         self._offset = np.asarray(
             world_offset if world_offset is not None else WORLD_OFFSET_M[role], dtype=float
         )
         self._force_scale = force_scale_m_per_n
         self._tool = tool  # draw the tool's pad with the meshes (not for the rolling pin)
-        self._meshes: ArmMeshes | None = None
         self._group = entities_per_send
         self._fast = fast_path_available() if fast is None else fast and fast_path_available()
         self._schemas: dict[tuple, pa.Schema] = {}
@@ -152,9 +133,7 @@ class StationLogger:
         self._a_has = np.zeros(self._cap_a, dtype=bool)
         self._a_sim = np.zeros(self._cap_a)
         self._a_wall = np.zeros(self._cap_a)
-        self._a_q: np.ndarray | None = None  # (cap, 7) joint angles, at the first arm(q=…)
-        self._a_hand = np.zeros((0, 3))
-        self._hand_used = False
+        self._a_mesh: MeshRows | None = None  # the joint angles, from the first arm(q=…)
         self._n_a = 0
         self._arrow_used = False
 
@@ -162,11 +141,11 @@ class StationLogger:
 
     def due_scalar(self, k: int) -> bool:
         """Whether tick ``k`` (0, 1, …) carries a scalar row (``scalar_hz``, exact on average)."""
-        return self.stream is not None and _due(k, self._r_scalar)
+        return self.stream is not None and is_due(k, self._r_scalar)
 
     def due_spatial(self, k: int) -> bool:
         """Whether tick ``k`` carries an arm pose (``spatial_hz``)."""
-        return self.stream is not None and _due(k, self._r_spatial)
+        return self.stream is not None and is_due(k, self._r_spatial)
 
     # -- logging ---------------------------------------------------------------------------
 
@@ -249,23 +228,17 @@ class StationLogger:
         self.pump()
 
     def _buffer_meshes(self, q: np.ndarray, hand: np.ndarray | None) -> None:
-        """This pose's joint angles and hand (NaN: not holding), for the mesh unit of the
-        batch; the meshes are logged (static) at the first pose that has them."""
-        if self._a_q is None:
+        """This pose's joint angles and hand for the batch's meshes unit; the meshes are made
+        and logged at the first pose that has them (a failure leaves the skeleton alone)."""
+        if self._a_mesh is None:
             if self._failed or not self._fast:  # the meshes go by the Arrow path only
                 return
             try:
-                self._meshes = ArmMeshes()
-                log_mesh_static(self.stream, self.root, self._meshes, self.role, self._tool)
-            except Exception as e:  # no meshes: the skeleton still draws the arm
+                self._a_mesh = MeshRows(self.stream, self.root, self.role, self._cap_a, self._tool)
+            except Exception as e:
                 self._report_failure("robot", e)
                 return
-            self._a_q = np.zeros((self._cap_a, ARM_DOF))
-            self._a_hand = np.full((self._cap_a, 3), np.nan)
-        i = self._n_a
-        self._a_q[i] = q
-        self._a_hand[i] = np.nan if hand is None else hand
-        self._hand_used |= hand is not None
+        self._a_mesh.put(self._n_a, q, hand)
 
     def dmp_cycle(self, t_sim: float, xy: np.ndarray, t_wall: float | None = None) -> None:
         """One learned cycle of the DMP in the x-y plane, ``xy`` (m, 2) [m], logged as one strip
@@ -277,7 +250,7 @@ class StationLogger:
             raise ValueError(f"{self.root}: dmp_cycle xy must be (m>=2, 2), got {xy.shape}")
         pts = np.zeros((1, xy.shape[0], 3))
         pts[0, :, :2] = xy
-        color = _CYCLE_PALETTE[self._n_cycles % len(_CYCLE_PALETTE)][None, :]
+        color = CYCLE_PALETTE[self._n_cycles % len(CYCLE_PALETTE)][None, :]
         self._n_cycles += 1
         wall = time.time() if t_wall is None else t_wall
         self._pending.append(("dmp", np.array([t_sim]), np.array([wall]), pts, color))
@@ -356,19 +329,10 @@ class StationLogger:
                 arrow,
             )
         )
-        if self._a_q is not None:
-            hands = self._a_hand[:n].copy() if self._hand_used else None
+        if self._a_mesh is not None:
             tool = self._a_pos[:n, -1] - self._offset  # the tool point, in the base frame
-            self._pending.append(
-                (
-                    "meshes",
-                    self._a_sim[:n].copy(),
-                    self._a_wall[:n].copy(),
-                    self._a_q[:n].copy(),
-                    tool,
-                    hands,
-                )
-            )
+            unit = self._a_mesh.seal(n, tool)
+            self._pending.append(("meshes", self._a_sim[:n].copy(), self._a_wall[:n].copy(), unit))
         self._n_a = 0
 
     def _send(self, unit: tuple) -> None:
@@ -391,13 +355,9 @@ class StationLogger:
                     send_spatial(stream, self._schemas, self.root, t_sim, t_wall, pos, arrow)
                 else:
                     self._send_spatial_columns(stream, t_sim, t_wall, pos, arrow)
-            elif kind == "meshes":  # one send per link: its own unit
-                q, tool, hands = rest
-                times = (t_sim, t_wall)
-                send_poses(
-                    stream, self.root, self._meshes, times, q, self._offset, tool, hands,
-                    self._tool, self._schemas,
-                )  # fmt: skip
+            elif kind == "meshes":  # every link's transform in one record batch
+                (unit,) = rest
+                self._a_mesh.send(stream, (t_sim, t_wall), unit, self._offset, self._schemas)
             elif kind == "dmp":  # about once a second: the plain API is fine
                 pts, color = rest
                 stream.send_columns(

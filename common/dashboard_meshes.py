@@ -69,6 +69,39 @@ class ArmMeshes:
         return tool_points - SPONGE_HALF_SIZE_M[2] * axis
 
 
+class MeshRows:
+    """A :class:`~common.dashboard_logger.StationLogger`'s batch of joint angles and hands
+    (NaN: not holding), beside its skeleton rows: the meshes' unit of each sealed batch. Makes
+    the meshes (and logs them, static) when made."""
+
+    def __init__(
+        self, stream: rr.RecordingStream, root: str, role: str, capacity: int, tool: bool
+    ) -> None:
+        self.meshes = ArmMeshes()
+        self.root, self.tool = root, tool
+        log_static(stream, root, self.meshes, role, tool)
+        self._q = np.zeros((capacity, ARM_DOF))
+        self._hand = np.full((capacity, 3), np.nan)
+        self._hand_used = False
+
+    def put(self, i: int, q: np.ndarray, hand: np.ndarray | None) -> None:
+        self._q[i] = q
+        self._hand[i] = np.nan if hand is None else hand
+        self._hand_used |= hand is not None
+
+    def seal(self, n: int, tool_points: np.ndarray) -> tuple:
+        """The first ``n`` rows and their tool points (base frame), for :meth:`send`."""
+        hands = self._hand[:n].copy() if self._hand_used else None
+        return self._q[:n].copy(), tool_points, hands
+
+    def send(self, stream, times, unit: tuple, offset: np.ndarray, schemas: dict) -> None:
+        q, tool_points, hands = unit
+        send_poses(
+            stream, self.root, self.meshes, times, q, offset, tool_points, hands, self.tool,
+            schemas,
+        )  # fmt: skip
+
+
 def log_static(
     stream: rr.RecordingStream, root: str, meshes: ArmMeshes, role: str, tool: bool = True
 ) -> None:

@@ -33,8 +33,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from common.dashboard import DEFAULT_SCALARS, ROLES, DashboardConfig
-from common.dashboard_logger import _due, _every
+from common.dashboard import DEFAULT_SCALARS, ROLES, DashboardConfig, is_due, samples_per_tick
 
 _log = logging.getLogger("teleteach.dashboard")
 _HEAD = struct.Struct("<IBBdd")
@@ -66,17 +65,17 @@ class RemoteLogger:
         self._role = ROLES.index(role)
         self.scalar_paths = DEFAULT_SCALARS[role] if scalar_paths is None else tuple(scalar_paths)
         self._col = {name: i for i, name in enumerate(self.scalar_paths)}
-        self._r_scalar = _every(dt, cfg.scalar_hz)
-        self._r_spatial = _every(dt, cfg.spatial_hz)
+        self._r_scalar = samples_per_tick(dt, cfg.scalar_hz)
+        self._r_spatial = samples_per_tick(dt, cfg.spatial_hz)
         self._row = np.full(len(self.scalar_paths), np.nan, dtype=np.float32)
         self.dropped = 0  # frames the pipe had no room for
         self.sent = 0
 
     def due_scalar(self, k: int) -> bool:
-        return self._fd >= 0 and _due(k, self._r_scalar)
+        return self._fd >= 0 and is_due(k, self._r_scalar)
 
     def due_spatial(self, k: int) -> bool:
-        return self._fd >= 0 and _due(k, self._r_spatial)
+        return self._fd >= 0 and is_due(k, self._r_spatial)
 
     def scalars(
         self, t_sim: float, t_wall: float | None, values: Mapping[str, float] | Sequence[float]

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from common import dashboard as dash
-from common.dashboard_logger import StationLogger, _due, _every
+from common.dashboard import is_due, samples_per_tick
+from common.dashboard_logger import StationLogger
 from common.dashboard_recording import (
     close_stream,
     merge_recordings,
@@ -252,11 +253,11 @@ def test_spawn_without_display_degrades(monkeypatch, caplog):
 
 def test_decimation_is_exact_on_average():
     cfg = dash.parse_mode("off", scalar_hz=100.0, spatial_hz=30.0)
-    r_s, r_a = _every(DT, cfg.scalar_hz), _every(DT, cfg.spatial_hz)
+    r_s, r_a = samples_per_tick(DT, cfg.scalar_hz), samples_per_tick(DT, cfg.spatial_hz)
     ticks = range(10_000)
-    assert sum(_due(k, r_s) for k in ticks) == 1000
-    assert sum(_due(k, r_a) for k in ticks) == 300
-    assert all(_due(k, _every(DT, 5000.0)) for k in range(10))
+    assert sum(is_due(k, r_s) for k in ticks) == 1000
+    assert sum(is_due(k, r_a) for k in ticks) == 300
+    assert all(is_due(k, samples_per_tick(DT, 5000.0)) for k in range(10))
 
 
 def test_a_station_logging_to_a_stalled_dashboard_never_blocks():

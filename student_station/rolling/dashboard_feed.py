@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.dashboard import delay_ms
-from common.dashboard_logger import _due, _every
+from common.dashboard import delay_ms, is_due, samples_per_tick
 from common.dashboard_rolling import PROFILE_HZ, pin_ends, thickness_profile
 from student_station.rolling.controller import Stage
 from student_station.rolling.phase import ROLLED_HALF_M
@@ -34,7 +33,7 @@ class StudentDashboardFeed:
     def __init__(self, log, scenario, dt: float) -> None:
         self.log = log
         self.scenario = scenario
-        self._r_profile = _every(dt, PROFILE_HZ)
+        self._r_profile = samples_per_tick(dt, PROFILE_HZ)
         self._thresholds = (scenario.criteria.success_fy, scenario.criteria.stuck_fy)
         self._dough = None  # the piece the cached figures belong to
         self._thickness_mm = _NAN  # the rolled zone's mean, refreshed with the profile
@@ -51,7 +50,7 @@ class StudentDashboardFeed:
             robot = st.arm.robot
             log.arm(t, None, robot.dyn.skeleton(), robot.x, st.arm.control.kf.f, q=robot.q)
             log.pin(t, None, pin_ends(robot.x, robot.dyn.R[:, 0], self.scenario.roller.length_m))
-        if _due(k, self._r_profile) and st.arm.dough is not None:
+        if is_due(k, self._r_profile) and st.arm.dough is not None:
             self._profile(st, t)
 
     def _scalars(self, st, t: float) -> None:
