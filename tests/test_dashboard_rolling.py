@@ -193,3 +193,14 @@ def test_a_bad_rerun_mode_on_a_rolling_scenario_exits_2_before_running(command, 
     assert result.exit_code == 2, result.output
     assert "--rerun" in result.output and "must end in .rrd" in result.output
     assert not any(tmp_path.iterdir())  # nothing run, nothing written
+
+
+def test_the_arms_are_drawn_with_their_meshes_and_the_pin_is_the_students_tool(run):
+    """Both arms' links are placed at every pose; the student's tool is the pin (no pad drawn
+    over it), the teacher's the handle's pad."""
+    counts = read_entity_counts(run["rrd"])
+    for role in ("student", "teacher"):
+        for link in ("panda_link1", "panda_link7", "panda_hand"):
+            assert counts[f"/{role}/robot/{link}"] == counts[f"/{role}/arm"] > 0, (role, link)
+    assert "/student/robot/tool" not in counts
+    assert counts["/teacher/robot/tool"] == counts["/teacher/arm"]
