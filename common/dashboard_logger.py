@@ -37,7 +37,7 @@ from common.dashboard_blueprint import (
     WORLD_OFFSET_M,
     log_static,
 )
-from common.dashboard_meshes import MeshRows
+from common.dashboard_meshes import MESH_BATCH_S, MeshRows
 from common.errors import ConfigError
 
 _log = logging.getLogger("teleteach.dashboard")
@@ -199,8 +199,6 @@ class StationLogger:
         and with ``hand`` (3,) [m] the operator's hand holding it."""
         if self.stream is None:
             return
-        if q is not None:
-            self._buffer_meshes(q, hand)
         pos = np.asarray(link_positions, dtype=float)
         if self._a_pos is None:
             if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 2:
@@ -222,23 +220,27 @@ class StationLogger:
             self._a_has[i] = False
         self._a_sim[i] = t_sim
         self._a_wall[i] = time.time() if t_wall is None else t_wall
+        if q is not None:
+            self._buffer_meshes(t_sim, self._a_wall[i], q, hand, pos[-1])
         self._n_a = i + 1
         if self._n_a == self._cap_a:
             self._seal_arm()
         self.pump()
 
-    def _buffer_meshes(self, q: np.ndarray, hand: np.ndarray | None) -> None:
-        """This pose's joint angles and hand for the batch's meshes unit; the meshes are made
-        and logged at the first pose that has them (a failure leaves the skeleton alone)."""
+    def _buffer_meshes(self, t_sim, t_wall, q, hand, tool_point) -> None:
+        """This pose for the meshes; the meshes are made and logged at the first pose that has
+        them (a failure leaves the skeleton alone)."""
         if self._a_mesh is None:
             if self._failed or not self._fast:  # the meshes go by the Arrow path only
                 return
             try:
-                self._a_mesh = MeshRows(self.stream, self.root, self.role, self._cap_a, self._tool)
+                rows = max(1, math.ceil(MESH_BATCH_S * min(self.cfg.spatial_hz, 1.0 / self.dt)))
+                self._a_mesh = MeshRows(self.stream, self.root, self.role, rows, self._tool)
             except Exception as e:
                 self._report_failure("robot", e)
                 return
-        self._a_mesh.put(self._n_a, q, hand)
+        if self._a_mesh.put(t_sim, t_wall, q, hand, tool_point):
+            self._pending.append(("meshes", *self._a_mesh.seal()))
 
     def dmp_cycle(self, t_sim: float, xy: np.ndarray, t_wall: float | None = None) -> None:
         """One learned cycle of the DMP in the x-y plane, ``xy`` (m, 2) [m], logged as one strip
@@ -280,6 +282,8 @@ class StationLogger:
             self._seal_scalars()
         if self._n_a:
             self._seal_arm()
+        if self._a_mesh is not None and self._a_mesh.n:
+            self._pending.append(("meshes", *self._a_mesh.seal()))
         while self._pending:
             self._send(self._pending.popleft())
 
@@ -329,10 +333,6 @@ class StationLogger:
                 arrow,
             )
         )
-        if self._a_mesh is not None:
-            tool = self._a_pos[:n, -1] - self._offset  # the tool point, in the base frame
-            unit = self._a_mesh.seal(n, tool)
-            self._pending.append(("meshes", self._a_sim[:n].copy(), self._a_wall[:n].copy(), unit))
         self._n_a = 0
 
     def _send(self, unit: tuple) -> None:

@@ -69,10 +69,15 @@ class ArmMeshes:
         return tool_points - SPONGE_HALF_SIZE_M[2] * axis
 
 
+MESH_BATCH_S = 0.5  # poses per mesh unit: a unit costs about as much for 3 poses as for 15
+
+
 class MeshRows:
-    """A :class:`~common.dashboard_logger.StationLogger`'s batch of joint angles and hands
-    (NaN: not holding), beside its skeleton rows: the meshes' unit of each sealed batch. Makes
-    the meshes (and logs them, static) when made."""
+    """A :class:`~common.dashboard_logger.StationLogger`'s poses for the meshes (joint angles,
+    the hand, NaN: not holding, the tool point), sealed every ``capacity`` poses into one unit:
+    a unit's cost is nearly all per unit, so the meshes go in larger batches than the skeleton
+    (they trail a live view by up to ``MESH_BATCH_S``). Makes the meshes (and logs them,
+    static) when made."""
 
     def __init__(
         self, stream: rr.RecordingStream, root: str, role: str, capacity: int, tool: bool
@@ -80,19 +85,29 @@ class MeshRows:
         self.meshes = ArmMeshes()
         self.root, self.tool = root, tool
         log_static(stream, root, self.meshes, role, tool)
+        self._times = np.zeros((2, capacity))  # sim, wall
         self._q = np.zeros((capacity, ARM_DOF))
         self._hand = np.full((capacity, 3), np.nan)
+        self._tool_points = np.zeros((capacity, 3))
         self._hand_used = False
+        self.n = 0
 
-    def put(self, i: int, q: np.ndarray, hand: np.ndarray | None) -> None:
-        self._q[i] = q
+    def put(self, t_sim, t_wall, q, hand, tool_point) -> bool:
+        """Buffer one pose (``tool_point`` in the base frame); whether the unit is full."""
+        i = self.n
+        self._times[:, i] = t_sim, t_wall
+        self._q[i], self._tool_points[i] = q, tool_point
         self._hand[i] = np.nan if hand is None else hand
         self._hand_used |= hand is not None
+        self.n = i + 1
+        return self.n == len(self._q)
 
-    def seal(self, n: int, tool_points: np.ndarray) -> tuple:
-        """The first ``n`` rows and their tool points (base frame), for :meth:`send`."""
+    def seal(self) -> tuple:
+        """The buffered poses as a unit (sim times, wall times, the rest for :meth:`send`)."""
+        n, self.n = self.n, 0
         hands = self._hand[:n].copy() if self._hand_used else None
-        return self._q[:n].copy(), tool_points, hands
+        t_sim, t_wall = self._times[:, :n].copy()
+        return t_sim, t_wall, (self._q[:n].copy(), self._tool_points[:n].copy(), hands)
 
     def send(self, stream, times, unit: tuple, offset: np.ndarray, schemas: dict) -> None:
         q, tool_points, hands = unit
